@@ -1,0 +1,1 @@
+"""Compiled per-sample math (numba). Numbers in, numbers out."""

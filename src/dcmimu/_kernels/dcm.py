@@ -1,0 +1,377 @@
+"""Compiled DCM-IMU step (numba, float64).
+
+Numbers in, numbers out: nothing here imports the rest of the package.
+
+One function, :func:`step`, holds the equations of the filter. The streaming
+entry point :func:`stream_update` and the batch loop :func:`run_batch` both call
+it, so the two paths cannot drift apart.
+
+Layouts
+-------
+State vector ``st`` (float64, length ``ST_LEN``)::
+
+    [0:3]   c, the DCM vector (gravity direction in the sensor frame)
+    [3:6]   b, gyroscope bias (rad/s)
+    [6:42]  P, 6x6 covariance, row-major
+    [42]    yaw (rad), [43] cos(yaw), [44] sin(yaw)
+    [45:48] first row of the rotation matrix (yaw method "row")
+    [48:51] non-gravitational acceleration a = z - g0 c (m/s^2), NaN if no update
+    [51]    sample time carried over from skipped gyroscope samples (s)
+    [52]    number of skipped gyroscope samples
+    [53]    number of steps taken
+    [54]    1 once the DCM vector has been initialised from the accelerometer
+
+Configuration ``cfg`` (float64, length ``CFG_LEN``)::
+
+    [0] g0 (m/s^2)        [1] q_dcm2        [2] q_bias2
+    [3] r_acc2 (m/s^2)^2  [4] r_a2          [5] S diagonal clamp (0 = off)
+    [6] P diagonal increment per step (0 = off)
+    [7] 1 = Joseph-form covariance update, 0 = standard form
+    [8] yaw method: 0 = published (two rows from yaw), 1 = integrate the first row
+    [9] 1 = take c from the first finite, non-zero accelerometer sample (init "accel")
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from dcmimu._kernels import _ekf
+
+ST_LEN = 56
+CFG_LEN = 10
+
+I_C = 0
+I_B = 3
+I_P = 6
+I_YAW = 42
+I_CY = 43
+I_SY = 44
+I_ROW = 45
+I_ACC = 48
+I_PEND = 51
+I_SKIP = 52
+I_NSTEP = 53
+I_INIT = 54
+
+STATUS_OK = 0
+STATUS_PREDICT_ONLY = 1
+STATUS_SKIPPED = 2
+
+_NB = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_NB)
+def _load_cov(st):
+    """The upper triangle of P (21 values, row by row) as a tuple."""
+    P = I_P
+    return (st[P + 0], st[P + 1], st[P + 2], st[P + 3], st[P + 4], st[P + 5],
+            st[P + 7], st[P + 8], st[P + 9], st[P + 10], st[P + 11],
+            st[P + 14], st[P + 15], st[P + 16], st[P + 17],
+            st[P + 21], st[P + 22], st[P + 23],
+            st[P + 28], st[P + 29],
+            st[P + 35])
+
+
+@njit(**_NB)
+def _store_cov(st, U):
+    """Write the upper triangle U (21 values) into the symmetric P of st."""
+    (p00, p01, p02, p03, p04, p05, p11, p12, p13, p14, p15, p22, p23, p24, p25, p33, p34, p35, p44, p45, p55) = U
+    st[I_P + 0] = p00
+    st[I_P + 1] = st[I_P + 6] = p01
+    st[I_P + 2] = st[I_P + 12] = p02
+    st[I_P + 3] = st[I_P + 18] = p03
+    st[I_P + 4] = st[I_P + 24] = p04
+    st[I_P + 5] = st[I_P + 30] = p05
+    st[I_P + 7] = p11
+    st[I_P + 8] = st[I_P + 13] = p12
+    st[I_P + 9] = st[I_P + 19] = p13
+    st[I_P + 10] = st[I_P + 25] = p14
+    st[I_P + 11] = st[I_P + 31] = p15
+    st[I_P + 14] = p22
+    st[I_P + 15] = st[I_P + 20] = p23
+    st[I_P + 16] = st[I_P + 26] = p24
+    st[I_P + 17] = st[I_P + 32] = p25
+    st[I_P + 21] = p33
+    st[I_P + 22] = st[I_P + 27] = p34
+    st[I_P + 23] = st[I_P + 33] = p35
+    st[I_P + 28] = p44
+    st[I_P + 29] = st[I_P + 34] = p45
+    st[I_P + 35] = p55
+
+
+@njit(**_NB)
+def _set_dcm(st, c1, c2, c3):
+    """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
+    st[0] = c1
+    st[1] = c2
+    st[2] = c3
+    d = math.sqrt(c2 * c2 + c3 * c3)
+    if d < 1e-12:
+        d = 1e-12
+    cy = st[I_CY]
+    sy = st[I_SY]
+    st[I_ROW] = cy * d
+    st[I_ROW + 1] = -(c3 * sy + c1 * c2 * cy) / d
+    st[I_ROW + 2] = (c2 * sy - c1 * c3 * cy) / d
+
+
+@njit(**_NB)
+def init_state(st, c, b, p_dcm2, p_bias2):
+    """Fill ``st`` with DCM vector ``c`` (normalised), bias ``b`` and diagonal P0, yaw 0."""
+    st[:] = 0.0
+    n = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    for i in range(3):
+        st[I_C + i] = c[i] / n
+        st[I_B + i] = b[i]
+        st[I_P + 7 * i] = p_dcm2
+        st[I_P + 7 * (i + 3)] = p_bias2
+    st[I_CY] = 1.0
+    _set_dcm(st, st[0], st[1], st[2])
+    for i in range(3):
+        st[I_ACC + i] = np.nan
+
+
+@njit(**_NB)
+def step(st, cfg, gx, gy, gz, ax, ay, az, h):
+    """Advance the filter by one sample.
+
+    ``g*`` gyroscope (rad/s), ``a*`` accelerometer (m/s^2), ``h`` sample period (s).
+    Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer not finite) or
+    STATUS_SKIPPED (gyroscope not finite: nothing changes, h is carried over).
+    The covariance algebra is expanded in :mod:`._ekf` (generated from the matrix form).
+    """
+    st[I_NSTEP] += 1.0
+    if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)):
+        st[I_PEND] += h
+        st[I_SKIP] += 1.0
+        for i in range(3):
+            st[I_ACC + i] = np.nan
+        return STATUS_SKIPPED
+    h = h + st[I_PEND]
+    st[I_PEND] = 0.0
+    if cfg[9] != 0.0 and st[I_INIT] == 0.0:
+        na = math.sqrt(ax * ax + ay * ay + az * az)
+        if math.isfinite(na) and na > 0.0:
+            _set_dcm(st, ax / na, ay / na, az / na)
+            st[I_INIT] = 1.0
+    g0 = cfg[0]
+    P = _load_cov(st)
+
+    # previous a-posteriori c (kept for the published yaw) and bias-corrected rate
+    pc0 = st[0]
+    pc1 = st[1]
+    pc2 = st[2]
+    w0 = gx - st[3]
+    w1 = gy - st[4]
+    w2 = gz - st[5]
+
+    # ---- prediction: c- = c + h (c x w);  P- = F P F^T + Q(h)
+    c0 = pc0 + h * (pc1 * w2 - pc2 * w1)
+    c1 = pc1 + h * (pc2 * w0 - pc0 * w2)
+    c2 = pc2 + h * (pc0 * w1 - pc1 * w0)
+    P = _ekf.predict_cov(P, pc0, pc1, pc2, w0, w1, w2, h,
+                         h * h * cfg[1] + cfg[6], h * h * cfg[2] + cfg[6])
+
+    # ---- update with the accelerometer, in units of g0: z/g0 = c + v, H = [I 0]
+    status = STATUS_OK
+    if math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az):
+        e0 = ax - g0 * c0
+        e1 = ay - g0 * c1
+        e2 = az - g0 * c2
+        r = (cfg[3] + cfg[4] * math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)) / (g0 * g0)
+        y0 = e0 / g0
+        y1 = e1 / g0
+        y2 = e2 / g0
+        # S = Pcc + r I, inverted by its adjugate
+        s00 = P[0] + r
+        s11 = P[6] + r
+        s22 = P[11] + r
+        s01 = P[1]
+        s02 = P[2]
+        s12 = P[7]
+        if cfg[5] > 0.0:
+            s00 = max(s00, cfg[5])
+            s11 = max(s11, cfg[5])
+            s22 = max(s22, cfg[5])
+        i00 = s11 * s22 - s12 * s12
+        i01 = s02 * s12 - s01 * s22
+        i02 = s01 * s12 - s02 * s11
+        i11 = s00 * s22 - s02 * s02
+        i12 = s01 * s02 - s00 * s12
+        i22 = s00 * s11 - s01 * s01
+        idet = 1.0 / (s00 * i00 + s01 * i01 + s02 * i02)
+        K = _ekf.gain(P, i00 * idet, i01 * idet, i02 * idet, i11 * idet, i12 * idet, i22 * idet)
+        c0 += K[0] * y0 + K[1] * y1 + K[2] * y2
+        c1 += K[3] * y0 + K[4] * y1 + K[5] * y2
+        c2 += K[6] * y0 + K[7] * y1 + K[8] * y2
+        st[3] += K[9] * y0 + K[10] * y1 + K[11] * y2
+        st[4] += K[12] * y0 + K[13] * y1 + K[14] * y2
+        st[5] += K[15] * y0 + K[16] * y1 + K[17] * y2
+        if cfg[7] != 0.0:
+            P = _ekf.update_cov_joseph(P, K, r)
+        else:
+            P = _ekf.update_cov(P, K)
+    else:
+        status = STATUS_PREDICT_ONLY
+
+    # ---- projection onto |c| = 1:  J = blockdiag((I - u u^T) / L, I), u = c / L
+    L = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    u0 = c0 / L
+    u1 = c1 / L
+    u2 = c2 / L
+    st[0] = u0
+    st[1] = u1
+    st[2] = u2
+    _store_cov(st, _ekf.project_cov(P, u0, u1, u2, L))
+
+    if status == STATUS_OK:
+        st[I_ACC] = ax - g0 * u0
+        st[I_ACC + 1] = ay - g0 * u1
+        st[I_ACC + 2] = az - g0 * u2
+    else:
+        for i in range(3):
+            st[I_ACC + i] = np.nan
+
+    # ---- relative yaw, from the rate corrected with the a-posteriori bias
+    v0 = gx - st[3]
+    v1 = gy - st[4]
+    v2 = gz - st[5]
+    if cfg[8] == 0.0:
+        # published: rebuild two rows of R from the previous yaw and the previous c
+        cy = st[I_CY]
+        sy = st[I_SY]
+        d = math.sqrt(pc1 * pc1 + pc2 * pc2)
+        if d < 1e-12:
+            d = 1e-12
+        dinv = 1.0 / d
+        R11 = cy * d
+        R12 = -(pc2 * sy + pc0 * pc1 * cy) * dinv
+        R13 = (pc1 * sy - pc0 * pc2 * cy) * dinv
+        R21 = sy * d
+        R22 = (pc2 * cy - pc0 * pc1 * sy) * dinv
+        R23 = -(pc1 * cy + pc0 * pc2 * sy) * dinv
+        R11 += h * (v2 * R12 - v1 * R13)
+        R21 += h * (v2 * R22 - v1 * R23)
+    else:
+        # the whole first row, r1' = r1 x w, re-orthogonalised against the new c
+        r0 = st[I_ROW]
+        r1 = st[I_ROW + 1]
+        r2 = st[I_ROW + 2]
+        n0 = r0 + h * (r1 * v2 - r2 * v1)
+        n1 = r1 + h * (r2 * v0 - r0 * v2)
+        n2 = r2 + h * (r0 * v1 - r1 * v0)
+        dp = n0 * u0 + n1 * u1 + n2 * u2
+        n0 -= dp * u0
+        n1 -= dp * u1
+        n2 -= dp * u2
+        nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        n0 /= nn
+        n1 /= nn
+        n2 /= nn
+        st[I_ROW] = n0
+        st[I_ROW + 1] = n1
+        st[I_ROW + 2] = n2
+        R11 = n0
+        R21 = u1 * n2 - u2 * n1  # first entry of the second row, c x r1
+    st[I_YAW] = math.atan2(R21, R11)
+    nr = math.sqrt(R11 * R11 + R21 * R21)
+    if nr > 0.0:
+        st[I_CY] = R11 / nr
+        st[I_SY] = R21 / nr
+    return status
+
+
+@njit(**_NB)
+def quat_from_state(c0, c1, c2, cy, sy, q):
+    """Write the sensor-to-navigation quaternion (w, x, y, z) of DCM vector c and yaw into q."""
+    cp = math.sqrt(c1 * c1 + c2 * c2)
+    sp = -c0
+    if cp > 1e-12:
+        cr = c2 / cp
+        sr = c1 / cp
+    else:
+        cr = 1.0
+        sr = 0.0
+    r00 = cy * cp
+    r01 = cy * sp * sr - sy * cr
+    r02 = cy * sp * cr + sy * sr
+    r10 = sy * cp
+    r11 = sy * sp * sr + cy * cr
+    r12 = sy * sp * cr - cy * sr
+    r20 = c0
+    r21 = c1
+    r22 = c2
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        w = 0.25 * s
+        x = (r21 - r12) / s
+        y = (r02 - r20) / s
+        z = (r10 - r01) / s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        w = (r21 - r12) / s
+        x = 0.25 * s
+        y = (r01 + r10) / s
+        z = (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        w = (r02 - r20) / s
+        x = (r01 + r10) / s
+        y = 0.25 * s
+        z = (r12 + r21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        w = (r10 - r01) / s
+        x = (r02 + r20) / s
+        y = (r12 + r21) / s
+        z = 0.25 * s
+    if w < 0.0:
+        w = -w
+        x = -x
+        y = -y
+        z = -z
+    q[0] = w
+    q[1] = x
+    q[2] = y
+    q[3] = z
+
+
+@njit(**_NB)
+def stream_update(st, cfg, g, a, h):
+    """One streaming step; returns the step status."""
+    if g.shape[0] != 3 or a.shape[0] != 3:
+        return -1
+    return step(st, cfg, g[0], g[1], g[2], a[0], a[1], a[2], h)
+
+
+@njit(**_NB)
+def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out_P, out_status):
+    """Run :func:`step` over every row of ``gyr``/``acc`` and record the outputs.
+
+    ``out_P`` has either zero rows (covariance not wanted) or one per sample.
+    """
+    n = gyr.shape[0]
+    want_P = out_P.shape[0] > 0
+    for k in range(n):
+        out_status[k] = step(st, cfg, gyr[k, 0], gyr[k, 1], gyr[k, 2],
+                             acc[k, 0], acc[k, 1], acc[k, 2], dt[k])
+        for i in range(6):
+            out_x[k, i] = st[i]
+            out_pd[k, i] = st[I_P + 7 * i]
+        for i in range(3):
+            out_a[k, i] = st[I_ACC + i]
+        c0 = st[0]
+        c1 = st[1]
+        c2 = st[2]
+        out_euler[k, 0] = math.atan2(c1, c2)
+        out_euler[k, 1] = math.asin(min(1.0, max(-1.0, -c0)))
+        out_euler[k, 2] = st[I_YAW]
+        quat_from_state(c0, c1, c2, st[I_CY], st[I_SY], out_q[k])
+        if want_P:
+            for i in range(6):
+                for j in range(6):
+                    out_P[k, i, j] = st[I_P + 6 * i + j]

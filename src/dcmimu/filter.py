@@ -1,0 +1,395 @@
+"""DCM-IMU: streaming filter (:class:`DCMIMU`) and batch function (:func:`estimate`).
+
+Both run the one compiled step in :mod:`dcmimu._kernels.dcm`; for the same input they
+give identical results, bit for bit.
+
+Conventions: SI units (rad/s, m/s², s); the quaternion is (w, x, y, z) and maps the
+sensor frame to the navigation frame, z up; Euler angles are ZYX (yaw, pitch, roll);
+yaw is relative (starts at 0) and wraps to (−π, π].
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Callable, Literal, Optional, Union
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from dcmimu._kernels import dcm as _k
+from dcmimu.errors import InputError, UnitsWarning
+from dcmimu.params import Params
+
+Init = Literal["accel", "params"]
+
+#: Samples per kernel call in :func:`estimate` (progress is reported between chunks).
+CHUNK = 200_000
+
+
+@dataclass(frozen=True)
+class Result:
+    """Output of :func:`estimate`: one row per input sample.
+
+    Attributes
+    ----------
+    quat : (N, 4) ndarray
+        Orientation quaternion (w, x, y, z), sensor → navigation, z up, w ≥ 0.
+    roll, pitch, yaw : (N,) ndarray
+        ZYX Euler angles, rad. Roll and pitch are absolute; yaw is relative to the start.
+    bias, bias_std : (N, 3) ndarray
+        Gyroscope bias estimate and its standard deviation, rad/s.
+    acc_ng : (N, 3) ndarray
+        Non-gravitational acceleration estimate a = z − g0·c in the sensor frame, m/s²
+        (NaN where the accelerometer sample was missing).
+    dcm : (N, 3) ndarray
+        The DCM vector c (unit): gravity direction in the sensor frame.
+    status : (N,) ndarray of int8
+        0 full step, 1 predict only (accelerometer missing), 2 skipped (gyroscope missing).
+    dt : (N,) ndarray
+        Sample period used for each row, s.
+    cov : (N, 6, 6) ndarray or None
+        Full state covariance after each step (``estimate(..., cov=True)``).
+    params : Params
+        The parameters of the run.
+    """
+
+    quat: np.ndarray
+    roll: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+    bias: np.ndarray
+    bias_std: np.ndarray
+    acc_ng: np.ndarray
+    dcm: np.ndarray
+    status: np.ndarray
+    dt: np.ndarray
+    cov: Optional[np.ndarray]
+    params: Params
+
+    def __len__(self) -> int:
+        return self.quat.shape[0]
+
+    @property
+    def euler(self) -> np.ndarray:
+        """(N, 3) roll, pitch, yaw in rad."""
+        return np.column_stack((self.roll, self.pitch, self.yaw))
+
+    @property
+    def skipped(self) -> np.ndarray:
+        """Indices of samples whose gyroscope reading was not finite (skipped)."""
+        return np.flatnonzero(self.status == _k.STATUS_SKIPPED)
+
+    @property
+    def predict_only(self) -> np.ndarray:
+        """Indices of samples without a finite accelerometer reading (no update)."""
+        return np.flatnonzero(self.status == _k.STATUS_PREDICT_ONLY)
+
+
+def _config(params: Optional[Params], init: str) -> tuple[Params, np.ndarray]:
+    if params is None:
+        params = Params()
+    elif not isinstance(params, Params):
+        raise InputError(f"params must be a dcmimu.Params, got {type(params).__name__}")
+    if init not in ("accel", "params"):
+        raise InputError(f"init must be 'accel' or 'params', got {init!r}")
+    cfg = params.to_array()
+    cfg[9] = 1.0 if init == "accel" else 0.0
+    return params, cfg
+
+
+def _initial_state(params: Params) -> np.ndarray:
+    st = np.zeros(_k.ST_LEN)
+    x0 = np.asarray(params.x0, dtype=np.float64)
+    _k.init_state(st, x0[:3].copy(), x0[3:].copy(), params.p_dcm2_init, params.p_bias2_init)
+    return st
+
+
+def _as_samples(name: str, a: ArrayLike) -> np.ndarray:
+    try:
+        arr = np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numeric, an (N, 3) array: {exc}") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{name} must have shape (N, 3), got {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def sample_periods(n: int, *, rate: Optional[float] = None,
+                   dt: Union[float, ArrayLike, None] = None,
+                   t: Optional[ArrayLike] = None) -> np.ndarray:
+    """Per-sample periods (s) from exactly one of ``rate`` (Hz), ``dt`` (s) or ``t`` (s).
+
+    With timestamps, ``dt[i] = t[i] − t[i−1]`` and the first sample gets the median
+    period. Raises :class:`~dcmimu.errors.InputError` for anything unusable.
+    """
+    given = [name for name, v in (("rate", rate), ("dt", dt), ("t", t)) if v is not None]
+    if len(given) != 1:
+        raise InputError("give exactly one of rate (Hz), dt (s) or t (timestamps, s); got "
+                         + (", ".join(given) if given else "none"))
+    if rate is not None:
+        try:
+            r = float(rate)
+        except (TypeError, ValueError):
+            raise InputError(f"rate must be a number in Hz, got {rate!r}") from None
+        if not math.isfinite(r) or r <= 0:
+            raise InputError(f"rate must be a positive finite number in Hz, got {rate!r}")
+        return np.full(n, 1.0 / r)
+    if dt is not None:
+        d = np.asarray(dt, dtype=np.float64)
+        if d.ndim == 0:
+            d = np.full(n, float(d))
+        elif d.shape != (n,):
+            raise InputError(f"dt must be a scalar or have one value per sample ({n}), got shape {d.shape}")
+        bad = ~(np.isfinite(d) & (d > 0))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"dt must be finite and > 0; sample {i} has dt = {d[i]!r}")
+        return np.ascontiguousarray(d)
+    tt = np.asarray(t, dtype=np.float64)
+    if tt.shape != (n,):
+        raise InputError(f"t must have one timestamp per sample ({n}), got shape {tt.shape}")
+    if n < 2:
+        raise InputError("timestamps need at least 2 samples to give a sample period; use rate or dt")
+    if not np.isfinite(tt).all():
+        i = int(np.flatnonzero(~np.isfinite(tt))[0])
+        raise InputError(f"timestamp {i} is not finite ({tt[i]!r})")
+    d = np.diff(tt)
+    if (d <= 0).any():
+        i = int(np.flatnonzero(d <= 0)[0]) + 1
+        raise InputError(f"timestamps must increase strictly; t[{i}] = {tt[i]!r} follows t[{i - 1}] = {tt[i - 1]!r}")
+    return np.concatenate(([float(np.median(d))], d))
+
+
+def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
+    """Plain-language doubts about the units of the data (empty when they look right)."""
+    msgs = []
+    stride = max(1, gyr.shape[0] // 20_000)  # a subsample is plenty for a plausibility check
+    gyr = gyr[::stride]
+    acc = acc[::stride]
+    wn = np.linalg.norm(gyr, axis=1)
+    wn = wn[np.isfinite(wn)]
+    if wn.size and np.percentile(wn, 99) > 35.0:
+        msgs.append(f"gyroscope magnitudes reach {np.percentile(wn, 99):.0f} rad/s (99th percentile), "
+                    "which only makes sense in deg/s; convert to rad/s (CLI: --gyr-unit deg/s)")
+    an = np.linalg.norm(acc, axis=1)
+    an = an[np.isfinite(an)]
+    if an.size:
+        med = float(np.median(an))
+        if 0.5 < med < 1.5:
+            msgs.append(f"accelerometer norm is about {med:.2f}, near 1 instead of near g0 = {g0:.2f} m/s²: "
+                        "the data looks like it is in g; convert to m/s² (CLI: --acc-unit g)")
+        elif not (0.5 * g0 < med < 1.5 * g0):
+            msgs.append(f"accelerometer median norm is {med:.3g}, far from g0 = {g0:.2f} m/s²; "
+                        "check the units (m/s² expected)")
+    return msgs
+
+
+def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
+             dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
+             params: Optional[Params] = None, init: Init = "accel", cov: bool = False,
+             progress: Optional[Callable[[int, int], None]] = None) -> Result:
+    """Estimate attitude and gyroscope bias over a whole recording.
+
+    Parameters
+    ----------
+    gyr : (N, 3) array_like
+        Gyroscope samples, rad/s, sensor frame. Non-finite rows are skipped (their time
+        is carried to the next sample); the output row repeats the previous state.
+    acc : (N, 3) array_like
+        Accelerometer samples, m/s², sensor frame (+g0 up at rest). Non-finite rows
+        mean predict only.
+    rate, dt, t
+        Exactly one: sampling rate in Hz, sample period(s) in s (scalar or one per
+        sample), or timestamps in s.
+    params : Params, optional
+        Filter parameters; ``Params()`` by default, ``Params.paper()`` for the paper.
+    init : {"accel", "params"}
+        Start the DCM vector from the first usable accelerometer sample, or from
+        ``params.x0``.
+    cov : bool
+        Also return the full 6×6 covariance of every sample.
+    progress : callable(done, total), optional
+        Called after each chunk of samples.
+
+    Returns
+    -------
+    Result
+
+    Warns
+    -----
+    UnitsWarning
+        When the magnitudes look like deg/s or g.
+    """
+    params, cfg = _config(params, init)
+    g = _as_samples("gyr", gyr)
+    a = _as_samples("acc", acc)
+    n = g.shape[0]
+    if a.shape[0] != n:
+        raise InputError(f"gyr and acc must have the same number of samples, got {n} and {a.shape[0]}")
+    if n == 0:
+        raise InputError("no samples: gyr and acc are empty")
+    h = sample_periods(n, rate=rate, dt=dt, t=t)
+    for msg in check_units(g, a, params.g0):
+        warnings.warn(msg, UnitsWarning, stacklevel=2)
+
+    st = _initial_state(params)
+    out_x = np.empty((n, 6))
+    out_pd = np.empty((n, 6))
+    out_euler = np.empty((n, 3))
+    out_q = np.empty((n, 4))
+    out_a = np.empty((n, 3))
+    out_P = np.empty((n if cov else 0, 6, 6))
+    status = np.empty(n, dtype=np.int8)
+    for s in range(0, n, CHUNK):
+        e = min(n, s + CHUNK)
+        _k.run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_euler[s:e],
+                     out_q[s:e], out_a[s:e], out_P[s:e] if cov else out_P, status[s:e])
+        if progress is not None:
+            progress(e, n)
+    return Result(
+        quat=out_q, roll=out_euler[:, 0], pitch=out_euler[:, 1], yaw=out_euler[:, 2],
+        bias=out_x[:, 3:], bias_std=np.sqrt(np.maximum(out_pd[:, 3:], 0.0)), acc_ng=out_a,
+        dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
+    )
+
+
+@dataclass(frozen=True)
+class FilterState:
+    """A snapshot of :class:`DCMIMU` (see :meth:`DCMIMU.get_state`)."""
+
+    x: np.ndarray        #: (6,) DCM vector and bias (rad/s)
+    P: np.ndarray        #: (6, 6) covariance
+    yaw: float           #: relative yaw, rad
+    raw: np.ndarray      #: the full kernel state vector (internal layout)
+
+
+_ndarray = np.ndarray
+_f64 = np.dtype(np.float64)
+
+
+def _vec3(name: str, v: ArrayLike) -> np.ndarray:
+    arr = np.ascontiguousarray(v, dtype=np.float64)
+    if arr.shape != (3,):
+        raise InputError(f"{name} must be 3 numbers, got shape {arr.shape}")
+    return arr
+
+
+class DCMIMU:
+    """Streaming DCM-IMU filter: feed one sample at a time with :meth:`update`.
+
+    Parameters
+    ----------
+    params : Params, optional
+        Filter parameters (``Params()`` by default).
+    init : {"accel", "params"}
+        As in :func:`estimate`.
+
+    Examples
+    --------
+    >>> f = DCMIMU()
+    >>> f.update([0.0, 0.0, 0.1], [0.0, 0.0, 9.81], 0.01)
+    0
+    >>> round(f.roll, 6)
+    0.0
+    """
+
+    def __init__(self, params: Optional[Params] = None, init: Init = "accel") -> None:
+        self._params, self._cfg = _config(params, init)
+        self._init = init
+        self._st = _initial_state(self._params)
+        self._q = np.empty(4)
+
+    @property
+    def params(self) -> Params:
+        return self._params
+
+    def reset(self) -> None:
+        """Back to the initial state."""
+        self._st = _initial_state(self._params)
+
+    def update(self, gyr: ArrayLike, acc: ArrayLike, dt: float) -> int:
+        """Process one sample: gyroscope (rad/s), accelerometer (m/s²), period dt (s).
+
+        Returns 0 (full step), 1 (predict only: accelerometer not finite) or
+        2 (skipped: gyroscope not finite; dt is carried to the next sample).
+        """
+        if gyr.__class__ is not _ndarray or gyr.dtype is not _f64:
+            gyr = _vec3("gyr", gyr)
+        if acc.__class__ is not _ndarray or acc.dtype is not _f64:
+            acc = _vec3("acc", acc)
+        if not dt > 0.0 or dt == math.inf:
+            raise InputError(f"dt must be finite and > 0, got {dt!r}")
+        rc = _k.stream_update(self._st, self._cfg, gyr, acc, dt)
+        if rc < 0:
+            raise InputError(f"gyr and acc must be 3 numbers each, got shapes {np.shape(gyr)} and {np.shape(acc)}")
+        return rc
+
+    # ---- outputs of the latest step
+    @property
+    def dcm(self) -> np.ndarray:
+        """DCM vector c (gravity direction in the sensor frame)."""
+        return self._st[0:3].copy()
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Gyroscope bias estimate, rad/s."""
+        return self._st[3:6].copy()
+
+    @property
+    def bias_std(self) -> np.ndarray:
+        """Standard deviation of the bias estimate, rad/s."""
+        d = self._st[_k.I_P:_k.I_P + 36:7][3:6]
+        return np.sqrt(np.maximum(d, 0.0))
+
+    @property
+    def cov(self) -> np.ndarray:
+        """6×6 state covariance."""
+        return self._st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy()
+
+    @property
+    def acc_ng(self) -> np.ndarray:
+        """Non-gravitational acceleration estimate, m/s² (NaN after a predict-only step)."""
+        return self._st[_k.I_ACC:_k.I_ACC + 3].copy()
+
+    @property
+    def roll(self) -> float:
+        """Roll, rad."""
+        return math.atan2(self._st[1], self._st[2])
+
+    @property
+    def pitch(self) -> float:
+        """Pitch, rad."""
+        return math.asin(min(1.0, max(-1.0, -self._st[0])))
+
+    @property
+    def yaw(self) -> float:
+        """Relative yaw, rad."""
+        return float(self._st[_k.I_YAW])
+
+    @property
+    def quat(self) -> np.ndarray:
+        """Quaternion (w, x, y, z), sensor → navigation."""
+        st = self._st
+        q = np.empty(4)
+        _k.quat_from_state(st[0], st[1], st[2], st[_k.I_CY], st[_k.I_SY], q)
+        return q
+
+    @property
+    def n_skipped(self) -> int:
+        """Number of gyroscope samples skipped so far."""
+        return int(self._st[_k.I_SKIP])
+
+    def get_state(self) -> FilterState:
+        """A copy of the filter state."""
+        st = self._st.copy()
+        return FilterState(x=st[0:6].copy(), P=st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy(),
+                           yaw=float(st[_k.I_YAW]), raw=st)
+
+    def set_state(self, state: FilterState) -> None:
+        """Restore a state from :meth:`get_state`."""
+        raw = np.asarray(state.raw, dtype=np.float64)
+        if raw.shape != (_k.ST_LEN,):
+            raise InputError(f"state.raw must have {_k.ST_LEN} entries, got shape {raw.shape}")
+        self._st = raw.copy()
