@@ -1,0 +1,271 @@
+"""The DCM-IMU filter: reference agreement, analytic cases, invariants, streaming = batch."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import dcmimu
+from dcmimu import DCMIMU, InputError, Params, estimate
+from tests.conftest import synthetic_motion
+from tests.reference import reference_filter
+
+
+def _compare_with_reference(gyr, acc, dt):
+    ref = reference_filter(gyr, acc, dt)
+    res = estimate(gyr, acc, dt=dt, params=Params.paper(), cov=True)
+    for name in ("roll", "pitch"):
+        assert np.max(np.abs(getattr(res, name) - ref[name])) <= 1e-9, name
+    dyaw = np.angle(np.exp(1j * (res.yaw - ref["yaw"])))
+    assert np.max(np.abs(dyaw)) <= 1e-9
+    assert np.max(np.abs(np.hstack([res.dcm, res.bias]) - ref["x"])) <= 1e-12
+    assert np.max(np.abs(res.cov - ref["P"])) <= 1e-12
+
+
+def test_paper_matches_reference_on_broad(broad02):
+    gyr, acc, rate, _, _ = broad02
+    s = slice(7000, 13000)  # 6000 samples that include the start of the motion
+    g, a = gyr[s], acc[s]
+    _compare_with_reference(g, a, np.full(len(g), 1.0 / rate))
+
+
+def test_paper_matches_reference_with_jitter():
+    gyr, acc, dt, _ = synthetic_motion(n=5000, jitter=0.4, seed=3)
+    _compare_with_reference(gyr, acc, dt)
+
+
+def test_standard_update_equals_joseph():
+    gyr, acc, dt, _ = synthetic_motion(n=5000, seed=4)
+    a = estimate(gyr, acc, dt=dt, params=Params.paper(), cov=True)
+    b = estimate(gyr, acc, dt=dt, params=Params.paper().replace(joseph=False), cov=True)
+    assert np.max(np.abs(a.cov - b.cov)) < 1e-12
+    assert np.max(np.abs(a.quat - b.quat)) < 1e-10
+
+
+@pytest.mark.parametrize("roll,pitch", [(0.0, 0.0), (0.3, -0.2), (-1.0, 0.7)])
+def test_static_sensor_gives_its_tilt(roll, pitch):
+    g0 = Params().g0
+    c = np.array([-np.sin(pitch), np.sin(roll) * np.cos(pitch), np.cos(roll) * np.cos(pitch)])
+    n = 2000
+    res = estimate(np.zeros((n, 3)), np.tile(g0 * c, (n, 1)), rate=100.0, init="params")
+    assert res.roll[-1] == pytest.approx(roll, abs=1e-4)  # from level, cold start, 20 s
+    assert res.pitch[-1] == pytest.approx(pitch, abs=1e-4)
+    assert np.max(np.abs(res.acc_ng[-1])) < 1e-5
+    warm = estimate(np.zeros((n, 3)), np.tile(g0 * c, (n, 1)), rate=100.0, init="accel")
+    assert np.max(np.abs(warm.roll - roll)) < 1e-12 and np.max(np.abs(warm.yaw)) < 1e-12
+
+
+def test_pure_rotation_about_z_integrates_yaw():
+    n, rate, wz = 1000, 100.0, 0.5  # 5 s at 0.5 rad/s -> 2.5 rad
+    g0 = Params().g0
+    res = estimate(np.tile([0.0, 0.0, wz], (n, 1)), np.tile([0.0, 0.0, g0], (n, 1)), rate=rate)
+    yaw = np.unwrap(res.yaw)
+    # the published first-order step turns R by atan(h w) per sample
+    assert yaw[-1] == pytest.approx(n * math.atan(wz / rate), rel=1e-12)
+    assert yaw[-1] == pytest.approx(wz * n / rate, rel=1e-4)
+    assert np.max(np.abs(res.roll)) < 1e-12 and np.max(np.abs(res.pitch)) < 1e-12
+    # the quaternion is a rotation about z by the yaw
+    expect = np.array([np.cos(yaw[-1] / 2), 0, 0, np.sin(yaw[-1] / 2)])
+    assert np.allclose(res.quat[-1], expect * np.sign(expect[0]), atol=1e-12)
+
+
+def test_constant_bias_converges_under_rotation():
+    bias = np.radians([1.5, -2.0, 1.0])
+    gyr, acc, dt, _ = synthetic_motion(n=40000, rate=200.0, bias=bias, seed=1)
+    res = estimate(gyr, acc, dt=dt, params=Params.paper())
+    assert np.max(np.abs(res.bias[-1] - bias)) < np.radians(0.1)
+    # the reported uncertainty covers the error
+    assert np.all(np.abs(res.bias[-1] - bias) < 4 * res.bias_std[-1] + np.radians(0.02))
+
+
+def test_tracks_tilt_of_synthetic_motion():
+    gyr, acc, dt, cs = synthetic_motion(n=8000, seed=2)
+    res = estimate(gyr, acc, dt=dt)
+    ang = np.degrees(np.arccos(np.clip(np.sum(res.dcm * cs, 1), -1, 1)))
+    assert np.sqrt(np.mean(ang[1000:] ** 2)) < 1.0
+
+
+def test_jacobian_matches_finite_differences():
+    """F of the kernel's prediction, rebuilt from the reference equations, vs finite differences."""
+    from tests.reference import skew
+    rng = np.random.default_rng(0)
+    c = rng.normal(size=3)
+    c /= np.linalg.norm(c)
+    b = rng.normal(scale=0.1, size=3)
+    w = rng.normal(size=3)
+    h = 0.01
+
+    def f(x):
+        return np.concatenate([x[:3] + h * np.cross(x[:3], w - x[3:]), x[3:]])
+
+    x = np.concatenate([c, b])
+    F = np.eye(6)
+    F[:3, :3] -= h * skew(w - b)
+    F[:3, 3:] -= h * skew(c)
+    eps = 1e-6
+    Fd = np.column_stack([(f(x + eps * e) - f(x - eps * e)) / (2 * eps) for e in np.eye(6)])
+    assert np.allclose(F, Fd, atol=1e-9)
+    # and the kernel uses this F: one step of P from a random SPD matrix, no update
+    A = rng.normal(size=(6, 6))
+    P0 = A @ A.T
+    f1 = DCMIMU(Params(q_dcm2=1e-30, q_bias2=1e-30), init="params")
+    raw = f1.get_state().raw.copy()
+    raw[:6] = x
+    raw[6:42] = P0.ravel()
+    f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=raw))
+    f1.update(w, np.full(3, np.nan), h)
+    L = np.linalg.norm(f(x)[:3])
+    J = np.eye(6)
+    cc = f(x)[:3]
+    J[:3, :3] = (L**2 * np.eye(3) - np.outer(cc, cc)) / L**3
+    expect = J @ (F @ P0 @ F.T) @ J.T
+    assert np.allclose(f1.cov, expect, rtol=1e-10, atol=1e-12)
+
+
+def test_invariants_unit_norm_and_psd():
+    gyr, acc, dt, _ = synthetic_motion(n=3000, jitter=0.3, seed=5)
+    acc[::7] += 5.0  # disturbances
+    res = estimate(gyr, acc, dt=dt, cov=True)
+    assert np.allclose(np.linalg.norm(res.dcm, axis=1), 1.0, atol=1e-12)
+    assert np.allclose(np.linalg.norm(res.quat, axis=1), 1.0, atol=1e-12)
+    assert np.array_equal(res.cov, np.transpose(res.cov, (0, 2, 1)))
+    assert np.linalg.eigvalsh(res.cov).min() > -1e-12
+
+
+def test_streaming_equals_batch_bit_for_bit():
+    gyr, acc, dt, _ = synthetic_motion(n=3000, jitter=0.3, seed=6)
+    gyr[100] = np.nan
+    acc[200:210] = np.nan
+    for params in (Params(), Params.paper(), Params.cpp(), Params(yaw_method="row")):
+        res = estimate(gyr, acc, dt=dt, params=params, cov=True)
+        f = DCMIMU(params)
+        for k in range(len(gyr)):
+            st = f.update(gyr[k], acc[k], dt[k])
+            assert st == res.status[k]
+            if k % 97 == 0 or k == len(gyr) - 1:
+                assert np.array_equal(f.quat, res.quat[k])
+                assert np.array_equal(f.cov, res.cov[k])
+                assert np.array_equal(f.bias, res.bias[k])
+                assert f.yaw == res.yaw[k] and f.roll == res.roll[k] and f.pitch == res.pitch[k]
+
+
+def test_batch_chunks_do_not_change_results(monkeypatch):
+    gyr, acc, dt, _ = synthetic_motion(n=2500, seed=7)
+    full = estimate(gyr, acc, dt=dt)
+    import dcmimu.filter as fm
+    monkeypatch.setattr(fm, "CHUNK", 333)
+    calls = []
+    chunked = estimate(gyr, acc, dt=dt, progress=lambda d, n: calls.append((d, n)))
+    assert np.array_equal(full.quat, chunked.quat)
+    assert calls[-1] == (2500, 2500) and len(calls) == 8
+
+
+def test_row_yaw_method_agrees_with_published():
+    gyr, acc, dt, _ = synthetic_motion(n=5000, seed=8)
+    a = estimate(gyr, acc, dt=dt)
+    b = estimate(gyr, acc, dt=dt, params=Params(yaw_method="row"))
+    d = np.angle(np.exp(1j * (a.yaw - b.yaw)))
+    assert np.max(np.abs(d)) < np.radians(0.5)
+    assert np.array_equal(a.roll, b.roll)
+
+
+def test_cpp_safeguards_differ_from_paper():
+    gyr, acc, dt, _ = synthetic_motion(n=3000, seed=9)
+    a = estimate(gyr, acc, dt=dt, params=Params.paper())
+    b = estimate(gyr, acc, dt=dt, params=Params.cpp())
+    assert not np.array_equal(a.bias_std, b.bias_std)
+    assert np.all(b.bias_std[-1] > a.bias_std[-1])
+
+
+def test_nan_handling_keeps_every_row():
+    gyr, acc, dt, _ = synthetic_motion(n=1000, seed=10)
+    gyr[[10, 11, 500]] = np.nan
+    acc[[20, 21, 22]] = np.inf
+    res = estimate(gyr, acc, dt=dt)
+    assert len(res) == 1000 and np.isfinite(res.quat).all()
+    assert list(res.skipped) == [10, 11, 500]
+    assert list(res.predict_only) == [20, 21, 22]
+    assert np.array_equal(res.quat[10], res.quat[9]) and np.array_equal(res.quat[11], res.quat[9])
+    assert np.isnan(res.acc_ng[20]).all()
+    # the time of skipped samples is carried: a sample skipped at constant rate still integrates
+    n = 200
+    g = np.tile([0.0, 0.0, 1.0], (n, 1))
+    g[50:60] = np.nan
+    r = estimate(g, np.tile([0.0, 0.0, 9.8189], (n, 1)), rate=100.0)
+    assert np.unwrap(r.yaw)[-1] == pytest.approx(189 * math.atan(0.01) + math.atan(0.11), rel=1e-12)
+
+
+def test_first_usable_accelerometer_sample_initialises():
+    n = 50
+    acc = np.tile([0.0, 9.8189 * np.sin(0.4), 9.8189 * np.cos(0.4)], (n, 1))
+    acc[:3] = np.nan
+    res = estimate(np.zeros((n, 3)), acc, rate=100.0)
+    assert res.roll[3] == pytest.approx(0.4, abs=1e-9)
+    assert res.roll[0] == pytest.approx(0.0, abs=1e-12)  # before that: x0
+
+
+@pytest.mark.parametrize("kwargs,msg", [
+    (dict(rate=0), "rate"), (dict(rate=float("nan")), "rate"), (dict(), "exactly one"),
+    (dict(rate=100, dt=0.01), "exactly one"), (dict(dt=-0.01), "dt"),
+    (dict(dt=np.full(9, 0.01)), "dt"), (dict(t=np.zeros(10)), "increase"),
+    (dict(t=np.r_[np.arange(9.0), np.nan]), "not finite"),
+])
+def test_bad_timing_raises_clear_error(kwargs, msg):
+    with pytest.raises(InputError, match=msg):
+        estimate(np.zeros((10, 3)), np.tile([0, 0, 9.81], (10, 1)), **kwargs)
+
+
+def test_bad_shapes_raise_clear_error():
+    with pytest.raises(InputError, match=r"shape \(N, 3\)"):
+        estimate(np.zeros((10, 2)), np.zeros((10, 3)), rate=100)
+    with pytest.raises(InputError, match="same number"):
+        estimate(np.zeros((10, 3)), np.zeros((9, 3)), rate=100)
+    with pytest.raises(InputError, match="empty"):
+        estimate(np.zeros((0, 3)), np.zeros((0, 3)), rate=100)
+    with pytest.raises(InputError, match="numeric"):
+        estimate([["a", "b", "c"]], [[0, 0, 9.8]], rate=100)
+    f = DCMIMU()
+    with pytest.raises(InputError, match="3 numbers"):
+        f.update([0, 0], [0, 0, 9.8], 0.01)
+    with pytest.raises(InputError, match="dt"):
+        f.update([0, 0, 0], [0, 0, 9.8], 0.0)
+    with pytest.raises(InputError, match="dt"):
+        f.update([0, 0, 0], [0, 0, 9.8], float("nan"))
+
+
+def test_unit_warnings():
+    n = 500
+    gyr, acc, dt, _ = synthetic_motion(n=n, seed=11)
+    with pytest.warns(dcmimu.UnitsWarning, match="deg/s"):
+        estimate(np.degrees(gyr) * 30, acc, dt=dt)
+    with pytest.warns(dcmimu.UnitsWarning, match="in g"):
+        estimate(gyr, acc / 9.81, dt=dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        estimate(gyr, acc, dt=dt)
+
+
+def test_streaming_accepts_lists_and_other_dtypes_and_reset():
+    f = DCMIMU()
+    assert f.update([0, 0, 0.1], np.array([0, 0, 9.81], dtype=np.float32), 0.01) == 0
+    f.update((0.0, 0.0, 0.1), [0, 0, 9.81], 0.01)
+    assert f.yaw == pytest.approx(0.002, rel=1e-6)
+    s = f.get_state()
+    f.update([0, 0, 0.1], [0, 0, 9.81], 0.01)
+    f.set_state(s)
+    assert f.yaw == pytest.approx(0.002, rel=1e-6)
+    f.reset()
+    assert f.yaw == 0.0
+
+
+def test_params_validation_and_paper():
+    assert Params.paper() == Params(joseph=True)
+    with pytest.raises(ValueError, match="g0"):
+        Params(g0=-1)
+    with pytest.raises(ValueError, match="x0"):
+        Params(x0=(0, 0, 0, 0, 0, 0))
+    with pytest.raises(ValueError, match="yaw_method"):
+        Params(yaw_method="magic")
+    with pytest.raises(Exception):
+        Params().g0 = 3  # frozen
