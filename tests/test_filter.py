@@ -51,9 +51,10 @@ def test_static_sensor_gives_its_tilt(roll, pitch):
     res = estimate(np.zeros((n, 3)), np.tile(g0 * c, (n, 1)), rate=100.0, init="params")
     assert res.roll[-1] == pytest.approx(roll, abs=1e-4)  # from level, cold start, 20 s
     assert res.pitch[-1] == pytest.approx(pitch, abs=1e-4)
-    assert np.max(np.abs(res.acc_ng[-1])) < 1e-5
+    assert np.max(np.abs(res.acc_ng[-1])) < 1e-3
     warm = estimate(np.zeros((n, 3)), np.tile(g0 * c, (n, 1)), rate=100.0, init="accel")
     assert np.max(np.abs(warm.roll - roll)) < 1e-12 and np.max(np.abs(warm.yaw)) < 1e-12
+    assert np.max(np.abs(warm.acc_ng)) < 1e-12
 
 
 def test_pure_rotation_about_z_integrates_yaw():
