@@ -1,0 +1,172 @@
+"""The ``dcmimu`` command line: parse arguments, call the library, print."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import warnings
+from typing import Optional
+
+import click
+
+from dcmimu.errors import DcmimuWarning, InputError
+
+EXAMPLES_RUN = """
+\b
+Examples:
+  dcmimu run log.csv -o attitude.csv
+  dcmimu run log.csv --gyr-unit deg/s --acc-unit g --rate 200 --plot attitude.png
+  dcmimu run log.csv --columns time,wx,wy,wz,ax,ay,az --time-unit ms
+  dcmimu run trial.hdf5 --paper -o paper.csv
+\b
+Input: CSV with a header (columns found by name: t/time/timestamp, gx/gyr_x/gyro_x/...,
+ax/acc_x/accel_x/...) or without one (6 columns gx..az, or 7 with time first), comma,
+semicolon or tab separated; or BROAD-style HDF5 (imu_gyr, imu_acc, sampling_rate).
+Output CSV: time_s, roll/pitch/yaw in degrees (ZYX; yaw is relative), the quaternion
+(w, x, y, z; sensor to navigation frame, z up), gyro biases and their 1-sigma in deg/s,
+and a status (0 full step, 1 no accelerometer update, 2 gyroscope sample skipped).
+"""
+
+
+@contextlib.contextmanager
+def _user_errors():
+    """Print library warnings as one line each; turn input errors into exit code 2."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DcmimuWarning)
+        try:
+            yield
+        except InputError as exc:
+            _flush(caught)
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(2)
+        _flush(caught)
+
+
+def _flush(caught) -> None:
+    for w in caught:
+        click.echo(f"warning: {w.message}", err=True)
+    caught.clear()
+
+
+def _progress(total: int, desc: str):
+    """A tqdm progress callback for long inputs, or None for short ones."""
+    from dcmimu.filter import CHUNK
+
+    if total <= CHUNK:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="sample", unit_scale=True, file=sys.stderr)
+
+    def cb(done: int, n: int) -> None:
+        bar.update(done - bar.n)
+
+    return cb, bar
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="dcmimu")
+def main() -> None:
+    """Attitude (roll, pitch, relative yaw) and gyroscope biases from a 6-axis IMU.
+
+    The DCM-IMU Kalman filter of Hyyti & Visala (2015). Start with `dcmimu demo`,
+    then `dcmimu run YOUR_LOG.csv`. Units inside are SI: rad/s, m/s^2, s.
+    """
+
+
+@main.command(epilog=EXAMPLES_RUN)
+@click.argument("input", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write the results as CSV here.")
+@click.option("--columns", help="Comma-separated CSV columns (names or 0-based indices): gx,gy,gz,ax,ay,az, "
+              "optionally with the time column first.")
+@click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default="rad/s", show_default=True)
+@click.option("--acc-unit", type=click.Choice(["m/s2", "g"]), default="m/s2", show_default=True)
+@click.option("--time-unit", type=click.Choice(["s", "ms", "us", "ns"]), default="s", show_default=True,
+              help="Unit of the time column.")
+@click.option("--rate", type=float, help="Sampling rate in Hz (for files without a time column; overrides it).")
+@click.option("--g0", type=float, help="Local gravity in m/s^2 (default 9.8189, Helsinki).")
+@click.option("--paper", is_flag=True, help="Use the published filter exactly (Params.paper()).")
+@click.option("--init", type=click.Choice(["accel", "params"]), default="accel", show_default=True,
+              help="Start from the first accelerometer sample, or level (the paper's x0).")
+@click.option("--plot", type=click.Path(dir_okay=False), help="Draw angles and biases into this PNG.")
+def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, init, plot) -> None:
+    """Estimate attitude and gyro biases for one recording INPUT."""
+    from dcmimu.filter import estimate
+    from dcmimu.io import read, write_csv
+    from dcmimu.params import Params
+
+    with _user_errors():
+        cols = [c.strip() for c in columns.split(",")] if columns else None
+        rec = read(input, columns=cols, gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate)
+        params = Params.paper() if paper else Params()
+        if g0 is not None:
+            try:
+                params = params.replace(g0=g0)
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+        cb, bar = _progress(len(rec), "filtering")
+        try:
+            res = estimate(rec.gyr, rec.acc, params=params, init=init, progress=cb, **rec.timing())
+        finally:
+            if bar is not None:
+                bar.close()
+        t = rec.t if rec.t is not None else None
+        n_skip, n_pred = len(res.skipped), len(res.predict_only)
+        click.echo(f"{len(res)} samples, {rec.duration():.1f} s"
+                   + (f", {n_skip} gyroscope samples skipped (not finite)" if n_skip else "")
+                   + (f", {n_pred} without accelerometer update" if n_pred else ""), err=True)
+        if rec.ref_quat is not None and rec.movement is not None:
+            from dcmimu.experiments.metrics import rmse
+
+            e = rmse(res.quat, rec.ref_quat, rec.movement)
+            click.echo(f"error vs reference over the movement phase: inclination {e.inclination:.2f} deg, "
+                       f"heading {e.heading:.2f} deg (RMSE)", err=True)
+        if output:
+            write_csv(output, res, t)
+            click.echo(f"wrote {output}", err=True)
+        else:
+            import numpy as np
+
+            from dcmimu.io.writers import CSV_COLUMNS, result_table
+
+            np.savetxt(sys.stdout, result_table(res, t), delimiter=",", header=",".join(CSV_COLUMNS),
+                       comments="", fmt="%.6f")
+        if plot:
+            from dcmimu.experiments.plots import plot_result
+
+            plot_result(res, plot, t=t, ref_quat=rec.ref_quat, title=str(input))
+            click.echo(f"wrote {plot}", err=True)
+
+
+@main.command()
+@click.option("--plot", type=click.Path(dir_okay=False), default="dcmimu-demo.png", show_default=True,
+              help="Where to write the figure.")
+def demo(plot) -> None:
+    """Run on the sample recording shipped with dcmimu and compare with its ground truth.
+
+    The sample is 55 s of BROAD trial 02 (slow rotations; Laidig et al., Data 2021,
+    CC BY 4.0) with an optical reference. Prints the RMSE of inclination and heading
+    over the movement phase for the default and the published parameters, and draws
+    the default run.
+    """
+    from dcmimu.experiments.demo import CREDIT, run_demo, sample_path
+    from dcmimu.experiments.plots import plot_result
+
+    with _user_errors():
+        d = run_demo()
+        rec = d.recording
+        click.echo(f"sample: {sample_path().name}, {len(rec)} samples at {rec.rate:.1f} Hz ({rec.duration():.0f} s)")
+        click.echo(f"  {'parameters':<12}{'inclination':>14}{'heading':>10}   (RMSE, deg, movement phase)")
+        for name, e in d.errors.items():
+            click.echo(f"  {name:<12}{e.inclination:>14.2f}{e.heading:>10.2f}")
+        res = d.results["default"]
+        import numpy as np
+
+        click.echo("  final gyro bias estimate [deg/s]: " + ", ".join(f"{v:+.3f}" for v in np.degrees(res.bias[-1])))
+        plot_result(res, plot, ref_quat=rec.ref_quat, title="dcmimu demo: BROAD trial 02 excerpt", credit=CREDIT)
+        click.echo(f"wrote {plot}")
+        click.echo(CREDIT)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Error metrics, the demo and plots (matplotlib is imported lazily, only here)."""

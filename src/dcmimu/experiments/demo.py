@@ -1,0 +1,44 @@
+"""The shipped sample recording and the demo run on it."""
+
+from __future__ import annotations
+
+import pathlib
+from dataclasses import dataclass
+from importlib import resources
+
+from dcmimu.experiments.metrics import Errors, rmse
+from dcmimu.filter import Result, estimate
+from dcmimu.io import Recording, read
+from dcmimu.params import Params
+
+SAMPLE_NAME = "broad_02_excerpt.h5"
+CREDIT = ("Data: BROAD trial 02 (excerpt), Laidig et al., Data 6(7), 2021, "
+          "doi:10.3390/data6070072, CC BY 4.0")
+
+
+def sample_path() -> pathlib.Path:
+    """Path of the sample recording shipped inside the package (BROAD excerpt, CC BY 4.0)."""
+    return pathlib.Path(str(resources.files("dcmimu") / "data" / SAMPLE_NAME))
+
+
+def load_sample() -> Recording:
+    """The shipped sample: 55 s of BROAD trial 02 with its optical reference."""
+    return read(sample_path())
+
+
+@dataclass(frozen=True)
+class DemoRun:
+    recording: Recording
+    results: dict[str, Result]
+    errors: dict[str, Errors]
+
+
+def run_demo(progress=None) -> DemoRun:
+    """Run ``Params()`` and ``Params.paper()`` on the sample; errors over its movement phase."""
+    rec = load_sample()
+    results, errors = {}, {}
+    for name, params in (("default", Params()), ("paper", Params.paper())):
+        res = estimate(rec.gyr, rec.acc, params=params, progress=progress, **rec.timing())
+        results[name] = res
+        errors[name] = rmse(res.quat, rec.ref_quat, rec.movement)
+    return DemoRun(rec, results, errors)

@@ -1,0 +1,251 @@
+"""Readers: CSV (header names or explicit columns) and BROAD-style HDF5."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import pathlib
+import re
+from dataclasses import dataclass
+from typing import Optional, Sequence, Union
+
+import numpy as np
+
+from dcmimu.errors import InputError
+
+GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
+ACC_UNITS = {"m/s2": 1.0, "g": 9.80665}
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
+
+_ROLE_PATTERNS = {
+    "t": r"(t|time|times|timestamp|timestamps|ts|sec|seconds)",
+    "gx": r"(g|gyr|gyro|gyroscope|w|omega|angvel|rate)x", "gy": r"(g|gyr|gyro|gyroscope|w|omega|angvel|rate)y",
+    "gz": r"(g|gyr|gyro|gyroscope|w|omega|angvel|rate)z",
+    "ax": r"(a|acc|accel|accelerometer|imuacc)x", "ay": r"(a|acc|accel|accelerometer|imuacc)y",
+    "az": r"(a|acc|accel|accelerometer|imuacc)z",
+    "temp": r"(temp|temperature|t_?c|tempc)",
+}
+ROLES = ("t", "gx", "gy", "gz", "ax", "ay", "az")
+
+
+@dataclass(frozen=True)
+class Recording:
+    """An IMU recording in SI units.
+
+    Attributes
+    ----------
+    gyr, acc : (N, 3) ndarray
+        rad/s and m/s², sensor frame.
+    t : (N,) ndarray or None
+        Timestamps, s (None when the file gives only a rate).
+    rate : float or None
+        Sampling rate, Hz (None when timestamps are given).
+    temperature : (N,) ndarray or None
+        °C, if the file has it.
+    ref_quat : (N, 4) ndarray or None
+        Reference orientation (w, x, y, z), sensor → ENU, NaN where missing.
+    movement : (N,) bool ndarray or None
+        Samples over which errors are evaluated (BROAD).
+    source : str
+        Where it came from.
+    """
+
+    gyr: np.ndarray
+    acc: np.ndarray
+    t: Optional[np.ndarray] = None
+    rate: Optional[float] = None
+    temperature: Optional[np.ndarray] = None
+    ref_quat: Optional[np.ndarray] = None
+    movement: Optional[np.ndarray] = None
+    source: str = ""
+
+    def __len__(self) -> int:
+        return self.gyr.shape[0]
+
+    def timing(self) -> dict:
+        """The keyword (``t=`` or ``rate=``) to pass to :func:`dcmimu.estimate`."""
+        return {"t": self.t} if self.t is not None else {"rate": self.rate}
+
+    def duration(self) -> float:
+        """Length of the recording, s."""
+        if self.t is not None:
+            return float(self.t[-1] - self.t[0])
+        return (len(self) - 1) / float(self.rate)
+
+
+def _norm(name: str) -> str:
+    name = re.sub(r"[\[(].*?[\])]", "", name.strip().lower())
+    return re.sub(r"[^a-z0-9]", "", name)
+
+
+def _check_unit(kind: str, unit: str, table: dict) -> float:
+    if unit not in table:
+        raise InputError(f"unknown {kind} unit {unit!r}; choose one of {', '.join(table)}")
+    return table[unit]
+
+
+def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str, int]]] = None,
+         gyr_unit: str = "rad/s", acc_unit: str = "m/s2", time_unit: str = "s",
+         rate: Optional[float] = None) -> Recording:
+    """Read an IMU recording (CSV or BROAD-style HDF5) into SI units.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.csv``/``.txt`` (comma, semicolon or tab separated) or ``.h5``/``.hdf5``.
+    columns : sequence of 6 or 7 names or 0-based indices, optional
+        CSV columns for gx, gy, gz, ax, ay, az, optionally preceded by the time column.
+        Without it, columns are found by header name (gx, gyr_x, gyro_x, ax, acc_x, t, time, ...).
+    gyr_unit : {"rad/s", "deg/s"}
+    acc_unit : {"m/s2", "g"}
+    time_unit : {"s", "ms", "us", "ns"}
+    rate : float, optional
+        Sampling rate in Hz, for a CSV without a time column (overrides it otherwise).
+
+    Raises
+    ------
+    InputError
+        Missing, empty, truncated or ambiguous files, with a one-line reason.
+    """
+    p = pathlib.Path(path)
+    gs = _check_unit("gyroscope", gyr_unit, GYR_UNITS)
+    as_ = _check_unit("accelerometer", acc_unit, ACC_UNITS)
+    ts = _check_unit("time", time_unit, TIME_UNITS)
+    if not p.exists():
+        raise InputError(f"{p}: no such file")
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, expected a file")
+    if p.stat().st_size == 0:
+        raise InputError(f"{p}: the file is empty")
+    if p.suffix.lower() in HDF5_SUFFIXES:
+        rec = _read_hdf5(p)
+        if gyr_unit != "rad/s" or acc_unit != "m/s2":
+            rec = Recording(rec.gyr * gs, rec.acc * as_, rec.t, rec.rate, rec.temperature,
+                            rec.ref_quat, rec.movement, rec.source)
+    else:
+        rec = _read_csv(p, columns, gs, as_, ts)
+    if rate is not None:
+        if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+            raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
+        rec = Recording(rec.gyr, rec.acc, None, float(rate), rec.temperature, rec.ref_quat, rec.movement, rec.source)
+    if rec.t is None and rec.rate is None:
+        raise InputError(f"{p}: no time column found; give the sampling rate (CLI: --rate HZ) "
+                         "or name the time column (--columns)")
+    if len(rec) == 0:
+        raise InputError(f"{p}: no samples")
+    return rec
+
+
+def _read_hdf5(p: pathlib.Path) -> Recording:
+    import h5py
+
+    try:
+        f = h5py.File(p, "r")
+    except OSError as exc:
+        raise InputError(f"{p}: not a readable HDF5 file ({exc})") from None
+    with f:
+        missing = [k for k in ("imu_gyr", "imu_acc") if k not in f]
+        if missing:
+            raise InputError(f"{p}: HDF5 file lacks dataset(s) {', '.join(missing)} "
+                             f"(BROAD layout expected: imu_gyr, imu_acc, attribute sampling_rate); has {', '.join(f.keys()) or 'nothing'}")
+        gyr = np.asarray(f["imu_gyr"][:], dtype=float)
+        acc = np.asarray(f["imu_acc"][:], dtype=float)
+        if gyr.ndim != 2 or gyr.shape[1] != 3 or acc.shape != gyr.shape:
+            raise InputError(f"{p}: imu_gyr and imu_acc must both be N×3, got {gyr.shape} and {acc.shape}")
+        rate = float(f.attrs["sampling_rate"]) if "sampling_rate" in f.attrs else None
+        t = np.asarray(f["t"][:], dtype=float) if "t" in f else None
+        ref = np.asarray(f["opt_quat"][:], dtype=float) if "opt_quat" in f else None
+        mov = np.asarray(f["movement"][:], dtype=bool) if "movement" in f else None
+        temp = np.asarray(f["imu_temp"][:], dtype=float) if "imu_temp" in f else None
+    return Recording(gyr, acc, t, rate if t is None else None, temp, ref, mov, str(p))
+
+
+def _read_csv(p, columns, gs, as_, ts) -> Recording:
+    try:
+        text = p.read_text(encoding="utf-8-sig", errors="strict")
+    except UnicodeDecodeError:
+        raise InputError(f"{p}: not a text file (expected CSV)") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{p}: no data lines")
+    try:
+        delim = csv.Sniffer().sniff("\n".join(lines[:20]), delimiters=",;\t ").delimiter
+    except csv.Error:
+        delim = ","
+    rows = list(csv.reader(io.StringIO("\n".join(lines)), delimiter=delim, skipinitialspace=True))
+
+    def numeric(row):
+        try:
+            [float(v) for v in row if v.strip() != ""]
+            return True
+        except ValueError:
+            return False
+
+    header = None if numeric(rows[0]) else [c.strip() for c in rows[0]]
+    body = rows[1:] if header is not None else rows
+    if not body:
+        raise InputError(f"{p}: a header but no data rows")
+    width = len(header) if header is not None else len(body[0])
+    for i, r in enumerate(body):
+        if len(r) != width:
+            raise InputError(f"{p}: line {i + (2 if header else 1)} has {len(r)} fields, expected {width} "
+                             "(truncated or malformed file)")
+    try:
+        data = np.array([[float(v) if v.strip() != "" else np.nan for v in r] for r in body])
+    except ValueError as exc:
+        raise InputError(f"{p}: non-numeric value in the data ({exc})") from None
+
+    idx = _map_columns(p, header, width, columns)
+    gyr = data[:, [idx["gx"], idx["gy"], idx["gz"]]] * gs
+    acc = data[:, [idx["ax"], idx["ay"], idx["az"]]] * as_
+    t = data[:, idx["t"]] * ts if "t" in idx else None
+    temp = data[:, idx["temp"]] if "temp" in idx else None
+    if t is not None and not np.isfinite(t).all():
+        i = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise InputError(f"{p}: time value missing in data row {i + 1}")
+    return Recording(gyr, acc, t, None, temp, None, None, str(p))
+
+
+def _map_columns(p, header, width, columns) -> dict:
+    if columns is not None:
+        cols = list(columns)
+        if len(cols) not in (6, 7):
+            raise InputError(f"--columns needs 6 (gx,gy,gz,ax,ay,az) or 7 (t,gx,...,az) entries, got {len(cols)}")
+        roles = ROLES if len(cols) == 7 else ROLES[1:]
+        out = {}
+        for role, c in zip(roles, cols):
+            if isinstance(c, int) or (isinstance(c, str) and c.strip().isdigit()):
+                j = int(c)
+                if not 0 <= j < width:
+                    raise InputError(f"{p}: column index {j} out of range (the file has {width} columns)")
+            else:
+                if header is None:
+                    raise InputError(f"{p}: has no header line, so --columns must be 0-based indices")
+                names = [h.strip() for h in header]
+                if c not in names:
+                    raise InputError(f"{p}: no column named {c!r}; columns are: {', '.join(names)}")
+                j = names.index(c)
+            out[role] = j
+        return out
+    if header is None:
+        if width in (6, 7):
+            roles = ROLES if width == 7 else ROLES[1:]
+            return {r: i for i, r in enumerate(roles)}
+        raise InputError(f"{p}: no header line and {width} columns; name them with --columns "
+                         "(t,gx,gy,gz,ax,ay,az as names or 0-based indices)")
+    normed = [_norm(h) for h in header]
+    out = {}
+    for role, pat in _ROLE_PATTERNS.items():
+        hits = [i for i, n in enumerate(normed) if re.fullmatch(pat, n)]
+        if len(hits) > 1:
+            raise InputError(f"{p}: ambiguous columns for {role}: {', '.join(header[i] for i in hits)}; "
+                             "choose with --columns")
+        if hits:
+            out[role] = hits[0]
+    missing = [r for r in ROLES[1:] if r not in out]
+    if missing:
+        raise InputError(f"{p}: cannot find column(s) for {', '.join(missing)} among {', '.join(header)}; "
+                         "name them with --columns")
+    return out

@@ -1,0 +1,30 @@
+"""Writers for estimation results."""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Optional, Union
+
+import numpy as np
+
+from dcmimu.filter import Result
+
+CSV_COLUMNS = ("time_s", "roll_deg", "pitch_deg", "yaw_deg", "qw", "qx", "qy", "qz",
+               "bias_x_dps", "bias_y_dps", "bias_z_dps", "bias_std_x_dps", "bias_std_y_dps", "bias_std_z_dps",
+               "status")
+
+
+def result_table(res: Result, t: Optional[np.ndarray] = None) -> np.ndarray:
+    """(N, 15) table of :data:`CSV_COLUMNS`; time from ``t`` or the cumulative periods."""
+    if t is None:
+        t = np.cumsum(res.dt) - res.dt[0]
+    d = np.degrees
+    return np.column_stack([t, d(res.roll), d(res.pitch), d(res.yaw), res.quat, d(res.bias), d(res.bias_std),
+                            res.status])
+
+
+def write_csv(path: Union[str, pathlib.Path], res: Result, t: Optional[np.ndarray] = None) -> None:
+    """Write time (s), roll/pitch/yaw (deg), quaternion, biases and σ (deg/s), status."""
+    table = result_table(res, t)
+    fmt = ["%.9f"] + ["%.6f"] * 3 + ["%.9f"] * 4 + ["%.6f"] * 6 + ["%d"]
+    np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt=fmt)

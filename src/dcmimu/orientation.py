@@ -1,0 +1,61 @@
+"""Quaternion and Euler-angle conversions (numpy, vectorised).
+
+Quaternions are (w, x, y, z), Hamilton product, sensor → navigation (z up). Euler
+angles are ZYX: R = Rz(yaw)·Ry(pitch)·Rx(roll).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+def quat_mul(p: ArrayLike, q: ArrayLike) -> np.ndarray:
+    """Hamilton product p ⊗ q of (..., 4) arrays."""
+    p = np.asarray(p, dtype=float)
+    q = np.asarray(q, dtype=float)
+    pw, px, py, pz = np.moveaxis(p, -1, 0)
+    qw, qx, qy, qz = np.moveaxis(q, -1, 0)
+    return np.stack([pw * qw - px * qx - py * qy - pz * qz,
+                     pw * qx + px * qw + py * qz - pz * qy,
+                     pw * qy - px * qz + py * qw + pz * qx,
+                     pw * qz + px * qy - py * qx + pz * qw], axis=-1)
+
+
+def quat_conj(q: ArrayLike) -> np.ndarray:
+    """Conjugate (the inverse of a unit quaternion)."""
+    q = np.array(q, dtype=float)
+    q[..., 1:] *= -1
+    return q
+
+
+def quat_from_euler(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
+    """Quaternion of ZYX Euler angles (rad)."""
+    hr, hp, hy = (np.asarray(v, dtype=float) / 2 for v in (roll, pitch, yaw))
+    cr, sr, cp, sp, cy, sy = np.cos(hr), np.sin(hr), np.cos(hp), np.sin(hp), np.cos(hy), np.sin(hy)
+    return np.stack([cy * cp * cr + sy * sp * sr,
+                     cy * cp * sr - sy * sp * cr,
+                     cy * sp * cr + sy * cp * sr,
+                     sy * cp * cr - cy * sp * sr], axis=-1)
+
+
+def euler_from_quat(q: ArrayLike) -> np.ndarray:
+    """(..., 3) roll, pitch, yaw (rad, ZYX) of quaternions."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - x * z), -1, 1))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def quat_about_z(angle: ArrayLike) -> np.ndarray:
+    """Rotation by ``angle`` (rad) about the navigation z axis."""
+    a = np.asarray(angle, dtype=float) / 2
+    zero = np.zeros_like(a)
+    return np.stack([np.cos(a), zero, zero, np.sin(a)], axis=-1)
+
+
+def dcm_from_quat(q: ArrayLike) -> np.ndarray:
+    """The DCM vector (bottom row of R: gravity direction in the sensor frame) of quaternions."""
+    w, x, y, z = np.moveaxis(np.asarray(q, dtype=float), -1, 0)
+    return np.stack([2 * (x * z - w * y), 2 * (w * x + y * z), w * w - x * x - y * y + z * z], axis=-1)
