@@ -1,0 +1,71 @@
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from dcmimu.cli import main
+from tests.conftest import synthetic_motion
+
+
+@pytest.fixture
+def runner():
+    return CliRunner()
+
+
+def _csv(tmp_path, gyr_scale=1.0, acc_scale=1.0):
+    gyr, acc, dt, _ = synthetic_motion(n=1500, seed=20)
+    t = np.cumsum(dt)
+    p = tmp_path / "log.csv"
+    np.savetxt(p, np.column_stack([t, gyr * gyr_scale, acc * acc_scale]), delimiter=",",
+               header="time,gx,gy,gz,ax,ay,az", comments="")
+    return p, gyr, acc, t
+
+
+def test_run_writes_one_row_per_input_and_matches_library(runner, tmp_path):
+    import dcmimu
+
+    p, gyr, acc, t = _csv(tmp_path)
+    out = tmp_path / "out.csv"
+    r = runner.invoke(main, ["run", str(p), "-o", str(out), "--plot", str(tmp_path / "a.png")])
+    assert r.exit_code == 0, r.output
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table.shape == (1500, 15)
+    res = dcmimu.estimate(gyr, acc, t=t)
+    assert np.allclose(table[:, 1], np.degrees(res.roll), atol=1e-5)
+    assert np.allclose(table[:, 0], t, atol=1e-9)
+    assert (tmp_path / "a.png").stat().st_size > 10_000
+
+
+def test_run_units_options_and_warning(runner, tmp_path):
+    p, gyr, acc, t = _csv(tmp_path, gyr_scale=180 / np.pi, acc_scale=1 / 9.80665)
+    r = runner.invoke(main, ["run", str(p), "-o", str(tmp_path / "o.csv")])
+    assert r.exit_code == 0 and "in g" in r.output
+    r = runner.invoke(main, ["run", str(p), "--gyr-unit", "deg/s", "--acc-unit", "g", "-o", str(tmp_path / "o.csv")])
+    assert r.exit_code == 0 and "warning" not in r.output
+
+
+@pytest.mark.parametrize("content,msg", [("", "empty"), ("a,b\n1,2\n", "cannot find column")])
+def test_run_bad_input_exit_2_no_traceback(runner, tmp_path, content, msg):
+    p = tmp_path / "bad.csv"
+    p.write_text(content)
+    r = runner.invoke(main, ["run", str(p)])
+    assert r.exit_code == 2
+    assert msg in r.output and "Traceback" not in r.output
+    assert r.output.startswith("error: ")
+
+
+def test_run_missing_file_and_help(runner, tmp_path):
+    r = runner.invoke(main, ["run", str(tmp_path / "none.csv")])
+    assert r.exit_code == 2 and "no such file" in r.output
+    r = runner.invoke(main, ["run", "--help"])
+    assert r.exit_code == 0 and "Examples" in r.output and "--gyr-unit" in r.output
+
+
+def test_demo_prints_errors_and_writes_plot(runner, tmp_path):
+    png = tmp_path / "demo.png"
+    r = runner.invoke(main, ["demo", "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    assert "inclination" in r.output and "CC BY 4.0" in r.output
+    line = [ln for ln in r.output.splitlines() if ln.strip().startswith("default")][0]
+    incl = float(line.split()[1])
+    assert 0.0 < incl < 2.0  # a working filter on slow rotations; a broken one is far off
+    assert png.stat().st_size > 10_000
