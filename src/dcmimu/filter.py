@@ -236,7 +236,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
 
     st = _initial_state(params)
     out_x = np.empty((n, 6))
-    out_pd = np.empty((n, 6))
+    out_pd = np.empty((n, 3))
     out_euler = np.empty((n, 3))
     out_q = np.empty((n, 4))
     out_a = np.empty((n, 3))
@@ -250,7 +250,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
             progress(e, n)
     return Result(
         quat=out_q, roll=out_euler[:, 0], pitch=out_euler[:, 1], yaw=out_euler[:, 2],
-        bias=out_x[:, 3:], bias_std=np.sqrt(np.maximum(out_pd[:, 3:], 0.0)), acc_ng=out_a,
+        bias=out_x[:, 3:], bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a,
         dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
     )
 
@@ -296,10 +296,11 @@ class DCMIMU:
     """
 
     def __init__(self, params: Optional[Params] = None, init: Init = "accel") -> None:
-        self._params, self._cfg = _config(params, init)
+        self._params, cfg = _config(params, init)
         self._init = init
-        self._st = _initial_state(self._params)
-        self._q = np.empty(4)
+        # one buffer: kernel state, then configuration (one array to hand to the kernel)
+        self._buf = np.concatenate([_initial_state(self._params), cfg])
+        self._st = self._buf[:_k.ST_LEN]
 
     @property
     def params(self) -> Params:
@@ -307,7 +308,7 @@ class DCMIMU:
 
     def reset(self) -> None:
         """Back to the initial state."""
-        self._st = _initial_state(self._params)
+        self._st[:] = _initial_state(self._params)
 
     def update(self, gyr: ArrayLike, acc: ArrayLike, dt: float) -> int:
         """Process one sample: gyroscope (rad/s), accelerometer (m/s²), period dt (s).
@@ -315,14 +316,19 @@ class DCMIMU:
         Returns 0 (full step), 1 (predict only: accelerometer not finite) or
         2 (skipped: gyroscope not finite; dt is carried to the next sample).
         """
-        if gyr.__class__ is not _ndarray or gyr.dtype is not _f64:
+        # fast path: numpy arrays go straight to the kernel (other dtypes get their own
+        # compiled version, with the same arithmetic); anything else is converted first
+        if gyr.__class__ is not _ndarray:
             gyr = _vec3("gyr", gyr)
-        if acc.__class__ is not _ndarray or acc.dtype is not _f64:
+        if acc.__class__ is not _ndarray:
             acc = _vec3("acc", acc)
-        if not dt > 0.0 or dt == math.inf:
-            raise InputError(f"dt must be finite and > 0, got {dt!r}")
-        rc = _k.stream_update(self._st, self._cfg, gyr, acc, dt)
+        try:
+            rc = _k.stream_update(self._buf, gyr, acc, dt)
+        except Exception:  # e.g. a 2-D array: convert (or explain) and try again
+            rc = _k.stream_update(self._buf, _vec3("gyr", gyr), _vec3("acc", acc), float(dt))
         if rc < 0:
+            if rc == -2:
+                raise InputError(f"dt must be finite and > 0, got {dt!r}")
             raise InputError(f"gyr and acc must be 3 numbers each, got shapes {np.shape(gyr)} and {np.shape(acc)}")
         return rc
 
@@ -392,4 +398,4 @@ class DCMIMU:
         raw = np.asarray(state.raw, dtype=np.float64)
         if raw.shape != (_k.ST_LEN,):
             raise InputError(f"state.raw must have {_k.ST_LEN} entries, got shape {raw.shape}")
-        self._st = raw.copy()
+        self._st[:] = raw

@@ -341,16 +341,23 @@ def quat_from_state(c0, c1, c2, cy, sy, q):
 
 
 @njit(**_NB)
-def stream_update(st, cfg, g, a, h):
-    """One streaming step; returns the step status."""
+def stream_update(buf, g, a, h):
+    """One streaming step on ``buf`` = state (ST_LEN) followed by configuration (CFG_LEN).
+
+    Returns the step status, -1 for wrong shapes, -2 for a non-finite or non-positive h.
+    """
     if g.shape[0] != 3 or a.shape[0] != 3:
         return -1
-    return step(st, cfg, g[0], g[1], g[2], a[0], a[1], a[2], h)
+    if not (h > 0.0 and h < math.inf):
+        return -2
+    return step(buf[:ST_LEN], buf[ST_LEN:], g[0], g[1], g[2], a[0], a[1], a[2], h)
 
 
 @njit(**_NB)
 def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out_P, out_status):
     """Run :func:`step` over every row of ``gyr``/``acc`` and record the outputs.
+
+    ``out_pd`` receives the three bias variances.
 
     ``out_P`` has either zero rows (covariance not wanted) or one per sample.
     """
@@ -361,7 +368,8 @@ def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out
                              acc[k, 0], acc[k, 1], acc[k, 2], dt[k])
         for i in range(6):
             out_x[k, i] = st[i]
-            out_pd[k, i] = st[I_P + 7 * i]
+        for i in range(3):
+            out_pd[k, i] = st[I_P + 7 * (i + 3)]
         for i in range(3):
             out_a[k, i] = st[I_ACC + i]
         c0 = st[0]

@@ -1,0 +1,128 @@
+"""Speed of dcmimu against VQF (batch) and imufusion (streaming), measured side by side.
+
+    python benchmarks/speed.py [--repeat 7]
+
+Prints µs per sample (best of --repeat runs) on a BROAD trial when ../shared is present,
+else on the shipped sample tiled to the same length; and the compile time of the first call
+and the time a new process takes to its first result with the kernels cached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = pathlib.Path(__file__).resolve()
+BROAD = HERE.parents[2] / "shared" / "data" / "broad" / "07_undisturbed_fast_rotation_B.hdf5"
+
+
+def best(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def load():
+    import dcmimu.experiments.demo as demo
+    from dcmimu.io import read
+
+    if BROAD.exists():
+        rec = read(BROAD)
+        return rec.gyr, rec.acc, rec.rate, BROAD.name
+    rec = demo.load_sample()
+    k = 4
+    return np.tile(rec.gyr, (k, 1)), np.tile(rec.acc, (k, 1)), rec.rate, f"shipped sample x{k}"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--stream-samples", type=int, default=20000)
+    args = ap.parse_args()
+
+    # a new process, kernels cached: time to first result
+    code = ("import time; t=time.perf_counter(); import numpy as np, dcmimu; "
+            "dcmimu.estimate(np.zeros((10,3)), np.tile([0,0,9.81],(10,1)), rate=100.0); "
+            "f=dcmimu.DCMIMU(); f.update(np.zeros(3), np.array([0,0,9.81]), 0.01); "
+            "print(time.perf_counter()-t)")
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # make sure the cache exists
+    cold = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+
+    import dcmimu
+    from dcmimu.filter import _initial_state  # noqa: F401  (import cost outside the timings)
+
+    gyr, acc, rate, name = load()
+    gyr = np.ascontiguousarray(gyr)
+    acc = np.ascontiguousarray(acc)
+    n = len(gyr)
+    print(f"data: {name}, {n} samples at {rate:.1f} Hz")
+    print(f"new process to first result (cached kernels): {cold:.2f} s")
+
+    rows = []
+    for label, params in (("dcmimu.estimate, Params()", dcmimu.Params()),
+                          ("dcmimu.estimate, Params.paper()", dcmimu.Params.paper())):
+        t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, params=params), args.repeat)
+        rows.append((label, t / n * 1e6))
+    try:
+        from vqf import VQF
+
+        t = best(lambda: VQF(1.0 / rate).updateBatch(gyr, acc), args.repeat)
+        rows.append(("vqf.VQF(Ts).updateBatch", t / n * 1e6))
+    except ImportError:
+        rows.append(("vqf (pip install vqf) not installed", float("nan")))
+
+    m = min(args.stream_samples, n)
+    g1, a1 = gyr[:m], acc[:m]
+    dt = 1.0 / rate
+
+    def stream():
+        f = dcmimu.DCMIMU()
+        up = f.update
+        for g, a in zip(g1, a1):
+            up(g, a, dt)
+
+    rows.append(("DCMIMU.update (Python loop)", best(stream, args.repeat) / m * 1e6))
+    try:
+        import imufusion
+
+        def fusion():
+            ahrs = imufusion.Ahrs()
+            ahrs.set_sample_period(dt) if hasattr(ahrs, "set_sample_period") else None
+            up = ahrs.update_no_magnetometer
+            try:
+                for g, a in zip(g1, a1):
+                    up(g, a)
+            except TypeError:
+                for g, a in zip(g1, a1):
+                    up(g, a, dt)
+
+        rows.append(("imufusion.Ahrs.update_no_magnetometer (Python loop)", best(fusion, args.repeat) / m * 1e6))
+    except ImportError:
+        rows.append(("imufusion (pip install imufusion) not installed", float("nan")))
+
+    def loop_only():
+        for g, a in zip(g1, a1):
+            pass
+
+    rows.append(("empty Python loop over the same rows", best(loop_only, args.repeat) / m * 1e6))
+    print(f"\n{'what':<55}{'µs/sample':>10}")
+    for label, v in rows:
+        print(f"{label:<55}{v:>10.3f}")
+    d = dict(rows)
+    if "vqf.VQF(Ts).updateBatch" in d:
+        print(f"\nbatch ratio dcmimu/VQF: {d['dcmimu.estimate, Params()'] / d['vqf.VQF(Ts).updateBatch']:.2f}")
+    k = "imufusion.Ahrs.update_no_magnetometer (Python loop)"
+    if k in d:
+        print(f"streaming ratio dcmimu/imufusion: {d['DCMIMU.update (Python loop)'] / d[k]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
