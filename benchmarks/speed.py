@@ -53,6 +53,13 @@ def main() -> None:
             "dcmimu.estimate(np.zeros((10,3)), np.tile([0,0,9.81],(10,1)), rate=100.0); "
             "f=dcmimu.DCMIMU(); f.update(np.zeros(3), np.array([0,0,9.81]), 0.01); "
             "print(time.perf_counter()-t)")
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:  # an empty numba cache: full compile
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        compile_s = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                         text=True, env=env).stdout)
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # make sure the cache exists
     cold = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
 
@@ -64,7 +71,8 @@ def main() -> None:
     acc = np.ascontiguousarray(acc)
     n = len(gyr)
     print(f"data: {name}, {n} samples at {rate:.1f} Hz")
-    print(f"new process to first result (cached kernels): {cold:.2f} s")
+    print(f"new process to first result, empty cache (import + compile): {compile_s:.2f} s")
+    print(f"new process to first result, cached kernels: {cold:.2f} s")
 
     rows = []
     for label, params in (("dcmimu.estimate, Params()", dcmimu.Params()),

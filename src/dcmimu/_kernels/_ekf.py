@@ -123,24 +123,14 @@ def update_cov_joseph(P, K, r):
 def project_cov(P, u0, u1, u2, L):
     """Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I)."""
     (p00, p01, p02, p03, p04, p05, p11, p12, p13, p14, p15, p22, p23, p24, p25, p33, p34, p35, p44, p45, p55) = P
-    t0 = L**(-2)
-    t1 = u0*u1
-    t2 = u0*u2
-    t3 = (u0*u0) - 1
-    t4 = -t3
-    t5 = -p01*t4 + p11*t1 + p12*t2
-    t6 = -p02*t4 + p12*t1 + p22*t2
-    t7 = p01*t1
-    t8 = p02*t2
-    t9 = -p00*t4 + t7 + t8
-    t10 = u1*u2
-    t11 = (u1*u1) - 1
-    t12 = (u2*u2) - 1
-    t13 = 1/L
-    t14 = -t11
-    t15 = p00*t1 - p01*t14 + p02*t10
-    t16 = p02*t1 - p12*t14 + p22*t10
-    t17 = p12*t10
-    t18 = -p11*t14 + t17 + t7
-    t19 = -t12
-    return (t0*(t1*t5 + t2*t6 + t3*t9), t0*(t1*t9 + t10*t6 + t11*t5), t0*(t10*t5 + t12*t6 + t2*t9), -t13*(p03*t3 + p13*t1 + p23*t2), -t13*(p04*t3 + p14*t1 + p24*t2), -t13*(p05*t3 + p15*t1 + p25*t2), t0*(t1*t15 + t10*t16 + t11*t18), t0*(t10*t18 + t12*t16 + t15*t2), -t13*(p03*t1 + p13*t11 + p23*t10), -t13*(p04*t1 + p14*t11 + p24*t10), -t13*(p05*t1 + p15*t11 + p25*t10), t0*(t10*(p01*t2 + p11*t10 - p12*t19) + t12*(-p22*t19 + t17 + t8) + t2*(p00*t2 + p01*t10 - p02*t19)), -t13*(p03*t2 + p13*t10 + p23*t12), -t13*(p04*t2 + p14*t10 + p24*t12), -t13*(p05*t2 + p15*t10 + p25*t12), p33, p34, p35, p44, p45, p55,)
+    v0 = p00*u0 + p01*u1 + p02*u2
+    v1 = p01*u0 + p11*u1 + p12*u2
+    v2 = p02*u0 + p12*u1 + p22*u2
+    al = u0 * v0 + u1 * v1 + u2 * v2
+    t0 = (1/(L*L))
+    t1 = al*u0
+    t2 = 1/L
+    t3 = p03*u0 + p13*u1 + p23*u2
+    t4 = p04*u0 + p14*u1 + p24*u2
+    t5 = p05*u0 + p15*u1 + p25*u2
+    return (t0*(al*(u0*u0) + p00 - 2*u0*v0), t0*(p01 + t1*u1 - u0*v1 - u1*v0), t0*(p02 + t1*u2 - u0*v2 - u2*v0), t2*(p03 - t3*u0), t2*(p04 - t4*u0), t2*(p05 - t5*u0), t0*(al*(u1*u1) + p11 - 2*u1*v1), t0*(al*u1*u2 + p12 - u1*v2 - u2*v1), t2*(p13 - t3*u1), t2*(p14 - t4*u1), t2*(p15 - t5*u1), t0*(al*(u2*u2) + p22 - 2*u2*v2), t2*(p23 - t3*u2), t2*(p24 - t4*u2), t2*(p25 - t5*u2), p33, p34, p35, p44, p45, p55,)
