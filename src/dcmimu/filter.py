@@ -165,9 +165,10 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
 def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
     """Plain-language doubts about the units of the data (empty when they look right)."""
     msgs = []
-    stride = max(1, gyr.shape[0] // 20_000)  # a subsample is plenty for a plausibility check
-    gyr = gyr[::stride]
-    acc = acc[::stride]
+    if gyr.shape[0] > 4096:  # an evenly spread subsample is plenty for a plausibility check
+        pick = np.linspace(0, gyr.shape[0] - 1, 4096).astype(np.intp)
+        gyr = gyr[pick]
+        acc = acc[pick]
     wn = np.linalg.norm(gyr, axis=1)
     wn = wn[np.isfinite(wn)]
     if wn.size and np.percentile(wn, 99) > 35.0:
