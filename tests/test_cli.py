@@ -69,3 +69,22 @@ def test_demo_prints_errors_and_writes_plot(runner, tmp_path):
     incl = float(line.split()[1])
     assert 0.0 < incl < 2.0  # a working filter on slow rotations; a broken one is far off
     assert png.stat().st_size > 10_000
+
+
+def test_run_on_hdf5_reports_error_against_reference(runner, tmp_path):
+    from dcmimu.experiments.demo import sample_path
+
+    out = tmp_path / "o.csv"
+    r = runner.invoke(main, ["run", str(sample_path()), "--paper", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "inclination" in r.output
+    assert np.loadtxt(out, delimiter=",", skiprows=1).shape[0] == 15714
+
+
+def test_import_stays_light():
+    import subprocess
+    import sys
+
+    code = "import sys, dcmimu; print('matplotlib' in sys.modules, 'h5py' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False"]
