@@ -70,3 +70,11 @@ def test_hdf5_sample_and_broken_hdf5(tmp_path):
         f["imu_acc"] = np.zeros((3, 3))
     with pytest.raises(InputError, match="imu_gyr"):
         read(p)
+
+
+def test_time_in_ms_without_unit_warns(tmp_path):
+    import dcmimu
+
+    p = _write(tmp_path, "ms.csv", "t,gx,gy,gz,ax,ay,az\n" + "\n".join(f"{i * 5},0,0,0,0,0,9.8" for i in range(5)))
+    with pytest.warns(dcmimu.UnitsWarning, match="time-unit"):
+        read(p)

@@ -7,12 +7,13 @@ import io
 import math
 import pathlib
 import re
+import warnings
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
 import numpy as np
 
-from dcmimu.errors import InputError
+from dcmimu.errors import InputError, UnitsWarning
 
 GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACC_UNITS = {"m/s2": 1.0, "g": 9.80665}
@@ -205,6 +206,11 @@ def _read_csv(p, columns, gs, as_, ts) -> Recording:
     if t is not None and not np.isfinite(t).all():
         i = int(np.flatnonzero(~np.isfinite(t))[0])
         raise InputError(f"{p}: time value missing in data row {i + 1}")
+    if t is not None and t.size > 1:
+        step = float(np.median(np.diff(t)))
+        if step > 0.5:
+            warnings.warn(f"{p}: timestamps step by {step:g} s (median), i.e. under 2 Hz; if the time "
+                          "column is in ms, us or ns say so (CLI: --time-unit)", UnitsWarning, stacklevel=3)
     return Recording(gyr, acc, t, None, temp, None, None, str(p))
 
 
