@@ -1,0 +1,82 @@
+"""The paper's comparison filters: Madgwick and Mahony (IMU versions), written from the equations.
+
+Same call shape and result type as :func:`dcmimu.estimate`; fields a filter does not
+estimate are NaN (``bias_std``, ``acc_ng``) and ``bias`` is zero for Madgwick and minus the
+integral term for Mahony (its ω′ = ω + Kp·e + b_int).
+"""
+
+from __future__ import annotations
+
+from typing import Literal, Optional, Union
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from dcmimu._kernels import baselines as _kb
+from dcmimu.errors import InputError
+from dcmimu.filter import Result, _as_samples, sample_periods
+from dcmimu.orientation import dcm_from_quat, euler_from_quat, quat_from_euler
+from dcmimu.params import Params
+
+
+def _prepare(gyr, acc, rate, dt, t, init):
+    g = _as_samples("gyr", gyr)
+    a = _as_samples("acc", acc)
+    if a.shape[0] != g.shape[0]:
+        raise InputError(f"gyr and acc must have the same number of samples, got {g.shape[0]} and {a.shape[0]}")
+    if g.shape[0] == 0:
+        raise InputError("no samples: gyr and acc are empty")
+    h = sample_periods(g.shape[0], rate=rate, dt=dt, t=t)
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    if init == "accel":
+        ok = np.flatnonzero(np.isfinite(a).all(1) & (np.linalg.norm(a, axis=1) > 0))
+        if ok.size:
+            ax, ay, az = a[ok[0]]
+            q = quat_from_euler(np.arctan2(ay, az), np.arctan2(-ax, np.hypot(ay, az)), 0.0)
+    elif init != "identity":
+        raise InputError(f"init must be 'accel' or 'identity', got {init!r}")
+    return g, a, h, q
+
+
+def _result(q_out, bias, status, h) -> Result:
+    e = euler_from_quat(q_out)
+    n = q_out.shape[0]
+    nan3 = np.full((n, 3), np.nan)
+    return Result(quat=q_out, roll=e[:, 0], pitch=e[:, 1], yaw=e[:, 2], bias=bias, bias_std=nan3,
+                  acc_ng=nan3.copy(), dcm=dcm_from_quat(q_out), status=status, dt=h, cov=None, params=Params())
+
+
+def madgwick(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
+             dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
+             beta: float = 0.1, init: Literal["accel", "identity"] = "accel") -> Result:
+    """Madgwick's gradient-descent IMU filter (paper setting β = 0.1, rad/s).
+
+    Units and timing as :func:`dcmimu.estimate`. ``init="identity"`` starts level.
+    """
+    if not (np.isfinite(beta) and beta >= 0):
+        raise InputError(f"beta must be a finite number >= 0, got {beta!r}")
+    g, a, h, q = _prepare(gyr, acc, rate, dt, t, init)
+    out = np.empty((g.shape[0], 4))
+    status = np.empty(g.shape[0], dtype=np.int8)
+    _kb.madgwick_run(q, g, a, h, float(beta), out, status)
+    return _result(out, np.zeros((g.shape[0], 3)), status, h)
+
+
+def mahony(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
+           dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
+           kp: float = 0.5, ki: float = 0.0, init: Literal["accel", "identity"] = "accel") -> Result:
+    """Mahony's explicit complementary filter, IMU version (paper: Kp = 0.5, Ki = 0; 1/s).
+
+    ``kp`` is in the paper's convention (Madgwick's code stores twoKp = 2·kp and
+    multiplies by e/2: the same filter).
+    """
+    for name, v in (("kp", kp), ("ki", ki)):
+        if not (np.isfinite(v) and v >= 0):
+            raise InputError(f"{name} must be a finite number >= 0, got {v!r}")
+    g, a, h, q = _prepare(gyr, acc, rate, dt, t, init)
+    n = g.shape[0]
+    out = np.empty((n, 4))
+    b_out = np.empty((n, 3))
+    status = np.empty(n, dtype=np.int8)
+    _kb.mahony_run(q, np.zeros(3), g, a, h, float(kp), float(ki), out, b_out, status)
+    return _result(out, -b_out, status, h)
