@@ -267,7 +267,6 @@ class FilterState:
 
 
 _ndarray = np.ndarray
-_f64 = np.dtype(np.float64)
 
 
 def _vec3(name: str, v: ArrayLike) -> np.ndarray:
@@ -298,7 +297,6 @@ class DCMIMU:
 
     def __init__(self, params: Optional[Params] = None, init: Init = "accel") -> None:
         self._params, cfg = _config(params, init)
-        self._init = init
         # one buffer: kernel state, then configuration (one array to hand to the kernel)
         self._buf = np.concatenate([_initial_state(self._params), cfg])
         self._st = self._buf[:_k.ST_LEN]
