@@ -14,19 +14,13 @@ from numpy.typing import ArrayLike
 
 from dcmimu._kernels import baselines as _kb
 from dcmimu.errors import InputError
-from dcmimu.filter import Result, _as_samples, sample_periods
+from dcmimu.filter import Result, prepare_inputs
 from dcmimu.orientation import dcm_from_quat, euler_from_quat, quat_from_euler
 from dcmimu.params import Params
 
 
 def _prepare(gyr, acc, rate, dt, t, init):
-    g = _as_samples("gyr", gyr)
-    a = _as_samples("acc", acc)
-    if a.shape[0] != g.shape[0]:
-        raise InputError(f"gyr and acc must have the same number of samples, got {g.shape[0]} and {a.shape[0]}")
-    if g.shape[0] == 0:
-        raise InputError("no samples: gyr and acc are empty")
-    h = sample_periods(g.shape[0], rate=rate, dt=dt, t=t)
+    g, a, h = prepare_inputs(gyr, acc, rate=rate, dt=dt, t=t)
     q = np.array([1.0, 0.0, 0.0, 0.0])
     if init == "accel":
         ok = np.flatnonzero(np.isfinite(a).all(1) & (np.linalg.norm(a, axis=1) > 0))

@@ -116,6 +116,18 @@ def _as_samples(name: str, a: ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+def prepare_inputs(gyr: ArrayLike, acc: ArrayLike, *, rate=None, dt=None, t=None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Validated float64 (N, 3) gyr and acc and the per-sample periods (s)."""
+    g = _as_samples("gyr", gyr)
+    a = _as_samples("acc", acc)
+    if a.shape[0] != g.shape[0]:
+        raise InputError(f"gyr and acc must have the same number of samples, got {g.shape[0]} and {a.shape[0]}")
+    if g.shape[0] == 0:
+        raise InputError("no samples: gyr and acc are empty")
+    return g, a, sample_periods(g.shape[0], rate=rate, dt=dt, t=t)
+
+
 def sample_periods(n: int, *, rate: Optional[float] = None,
                    dt: Union[float, ArrayLike, None] = None,
                    t: Optional[ArrayLike] = None) -> np.ndarray:
@@ -224,14 +236,8 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         When the magnitudes look like deg/s or g.
     """
     params, cfg = _config(params, init)
-    g = _as_samples("gyr", gyr)
-    a = _as_samples("acc", acc)
+    g, a, h = prepare_inputs(gyr, acc, rate=rate, dt=dt, t=t)
     n = g.shape[0]
-    if a.shape[0] != n:
-        raise InputError(f"gyr and acc must have the same number of samples, got {n} and {a.shape[0]}")
-    if n == 0:
-        raise InputError("no samples: gyr and acc are empty")
-    h = sample_periods(n, rate=rate, dt=dt, t=t)
     for msg in check_units(g, a, params.g0):
         warnings.warn(msg, UnitsWarning, stacklevel=2)
 
