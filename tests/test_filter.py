@@ -345,8 +345,10 @@ def test_accelerometer_initialisation_sets_the_dcm_variance():
     acc = np.tile([0.0, 0.0, 9.8189], (3, 1))
     d = estimate(np.zeros((3, 3)), acc, rate=100.0, cov=True)
     p = estimate(np.zeros((3, 3)), acc, rate=100.0, cov=True, params=Params(p_dcm2_accel_init=0.0))
-    # the default starts from the accuracy of one accelerometer sample; with 0, from P0 = 1
-    assert np.all(np.diag(d.cov[0])[:3] <= 0.01 + 1e-12) and np.all(np.diag(p.cov[0])[:2] > 0.5)
-    assert np.abs(d.cov[0][:3, 3:]).max() < 1e-3  # only what one prediction step adds
+    # the default starts from the accuracy of one accelerometer sample (plus what one step of
+    # the bias prior adds, h^2 sigma_b^2); with 0, from P0 = 1
+    h2sb2 = 0.01**2 * Params().p_bias2_init
+    assert np.all(np.diag(d.cov[0])[:3] <= 0.01 + h2sb2 + 1e-9) and np.all(np.diag(p.cov[0])[:2] > 0.5)
+    assert np.abs(d.cov[0][:3, 3:]).max() <= 0.01 * Params().p_bias2_init * (1 + 1e-6)  # one prediction step: h P_bb
     lvl = estimate(np.zeros((3, 3)), acc, rate=100.0, cov=True, init="params")  # level start keeps P0
     assert np.all(np.diag(lvl.cov[0])[:2] > 0.5)

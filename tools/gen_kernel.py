@@ -114,6 +114,24 @@ def main() -> None:
                       [jos[i, j] for i, j in IDX],
                       "Joseph-form update P = (I - K H) P (I - K H)^T + r K K^T (upper triangle)."))
 
+    # update through the carried low-pass, whose turning depends on the bias estimate:
+    # z/g0 = c + G b + v with G = -S/g0 (S = d m / d b, 3x3 row-major g00..g22), H = [I G]
+    G = sp.Matrix(3, 3, sp.symbols("g00 g01 g02 g10 g11 g12 g20 g21 g22"))
+    H = sp.zeros(3, 6)
+    H[:, 0:3] = sp.eye(3)
+    H[:, 3:6] = G
+    gn = [str(x) for x in G]
+    HPH = H * P * H.T
+    parts.append(emit("innov_lp", ["P"] + gn, [HPH[i, j] for i in range(3) for j in range(i, 3)],
+                      "H P H^T for H = [I G] (upper triangle, 6 values); add r I for S."))
+    PHt = P * H.T
+    Kl = PHt * Si
+    parts.append(emit("gain_lp", ["P"] + gn + list(map(str, si)), [Kl[i, j] for i in range(6) for j in range(3)],
+                      "Kalman gain K = P H^T S^-1 for H = [I G], row-major (18 values)."))
+    upd_l = (sp.eye(6) - K * H) * P
+    parts.append(emit("update_cov_lp", ["P", "K"] + gn, [upd_l[i, j] for i, j in IDX],
+                      "Standard-form update P = (I - K H) P for H = [I G] (upper triangle)."))
+
     # projection: J = blockdiag((I - u u^T) / L, I) with unit u;  P <- J P J^T, written with the
     # rank-one structure: v = Pcc u, a = u^T v, Pcc' = (Pcc - u v^T - v u^T + a u u^T) / L^2,
     # Pcb' = (I - u u^T) Pcb / L, Pbb' = Pbb  (identical to J P J^T)

@@ -46,6 +46,10 @@ class Params:
         |a| is what is left of it in the low-passed measurement.
     p_dcm2_init, p_bias2_init : float
         Initial variance of the DCM states (dimensionless) and of the biases, (rad/s)².
+        The default bias prior is σ = 20 °/s: the zero-rate offset of consumer MEMS
+        gyroscopes before calibration is specified as ±10 to ±40 °/s (e.g. ±40 °/s for
+        the ITG-3200, ±20 °/s for the MPU-6050), so an unknown device may start with a
+        bias of several °/s (paper: 0.1² (rad/s)², σ = 5.7 °/s).
     p_dcm2_accel_init : float
         Variance of the DCM states once c has been taken from the first accelerometer
         sample (``init="accel"``): that sample is off by the acceleration at that moment,
@@ -95,6 +99,11 @@ class Params:
         would take its rate for a bias). Dimensionless, 0 = no gate.
     rest_rate_tol : float
         The rate, rad/s, tolerated in that gate on top of the bias uncertainty.
+    rest_gate_bias_max : float
+        The bias standard deviation used in that gate is capped at this, rad/s (default
+        6 °/s): right after a cold start, when the bias is still uncertain by the full
+        prior, a steady rate up to about ``rest_gate`` × 6 = 24 °/s is taken for a bias and
+        a faster one for a turn. 0 = no cap.
     rest_acc_drift : float
         Rest detection, m/s²: a still period ends when the accelerometer's low-pass has
         moved by more than this since it began (a slow turn across gravity, or a slow translation; 0.02
@@ -108,6 +117,15 @@ class Params:
     q_scale2 : float
         Extra DCM process noise for gyroscope scale-factor and misalignment errors, which
         grow with the rate: Q_cc += h·q_scale2·|ω̂|² (dimensionless²·s). 0 = off (paper).
+    lowpass_bias_coupling : bool
+        Model how the carried accelerometer low-pass depends on the bias estimate (it is
+        turned with ω − b̂). The filter tracks the sensitivity S = ∂m/∂b̂ of the low-pass
+        m (gravity part: S⁻ = A·S − h·g0·[c]×, then S·(1 − k) as new samples enter with
+        gain k), updates with H = [I, −S/g0] instead of [I 0], and when the bias estimate
+        changes by Δb moves m by S·Δb, as if it had been turned with the new bias all
+        along. Without it the low-pass keeps the error of a wrong bias for τ seconds
+        after the bias is learned, and the update misreads the delay. Matters after a
+        cold start in motion with a large bias. Only with ``acc_lowpass_s`` > 0.
     """
 
     g0: float = 9.8189
@@ -116,7 +134,7 @@ class Params:
     r_acc2: float = 0.125
     r_a2: float = 0.0
     p_dcm2_init: float = 1.0**2
-    p_bias2_init: float = 0.1**2
+    p_bias2_init: float = math.radians(20.0)**2
     x0: tuple[float, float, float, float, float, float] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
     yaw_method: YawMethod = "row"
     joseph: bool = False
@@ -136,6 +154,8 @@ class Params:
     rest_acc_drift: float = 0.02
     rest_acc_r2: float = 0.01
     p_dcm2_accel_init: float = 0.01
+    lowpass_bias_coupling: bool = True
+    rest_gate_bias_max: float = math.radians(6.0)
 
     def __post_init__(self) -> None:
         x0 = tuple(float(v) for v in self.x0)
@@ -146,7 +166,7 @@ class Params:
             raise ValueError("Params.x0: the DCM vector (first three entries) must not be zero")
         positive = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
         non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
-                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init")
+                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max")
         positive += ("rest_bias_r2", "rest_lowpass_s")
         for name in positive + non_negative:
             v = getattr(self, name)
@@ -169,7 +189,7 @@ class Params:
             p_dcm2_init=1.0**2, p_bias2_init=0.1**2, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
             yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
             prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
-            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0,
+            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False,
         )
 
     @classmethod
@@ -222,4 +242,6 @@ class Params:
         cfg[22] = self.rest_acc_drift
         cfg[23] = self.rest_acc_r2
         cfg[24] = self.p_dcm2_accel_init
+        cfg[25] = 1.0 if self.lowpass_bias_coupling else 0.0
+        cfg[26] = self.rest_gate_bias_max
         return cfg

@@ -34,6 +34,7 @@ State vector ``st`` (float64, length ``ST_LEN``)::
     [112:115] rest detection: the accelerometer low-pass when the current still period began
     [115:117] rest detection: low-passed squared deviations of gyroscope and accelerometer
     [117]   cache: the gain of that low-pass (time constant cfg[17] / 5)
+    [120:129] S = d m / d b, how the carried low-pass m depends on the bias estimate (3x3, row-major)
 
 Configuration ``cfg`` (float64, length ``CFG_LEN``)::
 
@@ -54,12 +55,18 @@ Configuration ``cfg`` (float64, length ``CFG_LEN``)::
     [18] 1 = record the prediction in st[72:111] (used by the smoother)
     [19] gyroscope scale-error noise: Q_cc += cfg[19] |w|^2 h (with [11] = 1) or |w|^2 h^2
     [20] rest detection gate: at rest only if every |glp_i - b_i| < cfg[20] sqrt(P_bb,ii + cfg[21]^2)
+         (P_bb,ii capped at cfg[26]^2)
     [21] rest detection: rate tolerated on top of the bias uncertainty in the gate (rad/s)
     [22] rest detection: largest drift of the accelerometer low-pass over a still period (m/s^2)
     [23] accelerometer variance at rest ((m/s^2)^2, times s with [11] = 1): at rest the raw
          sample is the measurement with this variance; 0 = as in motion
     [24] variance of the DCM states once c is taken from the accelerometer (init "accel"),
          0 = keep the initial P
+    [25] 1 = model the carried low-pass's dependence on the bias: track S = d m / d b
+         (S- = A S - h g0 [c_mid]x, then S *= 1 - k with the low-pass gain k), update with
+         H = [I, -S/g0], and move m by S db when the bias estimate changes by db
+    [26] rest detection gate: the bias standard deviation used in the gate is capped at this
+         (rad/s), 0 = no cap
 """
 
 from __future__ import annotations
@@ -71,9 +78,9 @@ from numba import njit
 
 from dcmimu._kernels import _ekf
 
-ST_LEN = 120
+ST_LEN = 129
 I_KDEV = 117
-CFG_LEN = 25
+CFG_LEN = 27
 
 I_C = 0
 I_B = 3
@@ -101,6 +108,7 @@ I_REC = 72
 REC_LEN = 39
 I_AREF = 112
 I_DEV = 115
+I_SLP = 120
 
 STATUS_OK = 0
 STATUS_PREDICT_ONLY = 1
@@ -246,6 +254,58 @@ def _record(st, c0, c1, c2, P, A, s0, s1, s2):
     st[I_REC + 38] = s2
 
 
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2):
+    """Update for z/g0 = c + v (H = [I 0]): returns the new c and P (bias updated in st)."""
+    # S = Pcc + r I
+    s00 = P[0] + r
+    s11 = P[6] + r
+    s22 = P[11] + r
+    if cfg[5] > 0.0:
+        s00 = max(s00, cfg[5])
+        s11 = max(s11, cfg[5])
+        s22 = max(s22, cfg[5])
+    i00, i01, i02, i11, i12, i22 = _inv3(s00, P[1], P[2], s11, P[7], s22)
+    K = _ekf.gain(P, i00, i01, i02, i11, i12, i22)
+    c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
+    if cfg[7] != 0.0:
+        P = _ekf.update_cov_joseph(P, K, r)
+    else:
+        P = _ekf.update_cov(P, K)
+    return c0, c1, c2, P
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _turn_sensitivity(st, A, n0, n1, n2):
+    """S- = A S - [n]x for the low-pass sensitivity S = d m / d b (n = h g0 c_mid)."""
+    S = I_SLP
+    t = np.empty(9)
+    for i in range(3):
+        a0 = A[3 * i]
+        a1 = A[3 * i + 1]
+        a2 = A[3 * i + 2]
+        for j in range(3):
+            t[3 * i + j] = a0 * st[S + j] + a1 * st[S + 3 + j] + a2 * st[S + 6 + j]
+    st[S + 0] = t[0]
+    st[S + 1] = t[1] + n2
+    st[S + 2] = t[2] - n1
+    st[S + 3] = t[3] - n2
+    st[S + 4] = t[4]
+    st[S + 5] = t[5] + n0
+    st[S + 6] = t[6] + n1
+    st[S + 7] = t[7] - n0
+    st[S + 8] = t[8]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _coupling(st, g0):
+    """G = -S / g0, the bias block of H for the coupled low-pass (9 values, row-major)."""
+    S = I_SLP
+    f = -1.0 / g0
+    return (f * st[S], f * st[S + 1], f * st[S + 2], f * st[S + 3], f * st[S + 4], f * st[S + 5],
+            f * st[S + 6], f * st[S + 7], f * st[S + 8])
+
+
 @njit(**_NB)
 def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     """Advance the filter by one sample.
@@ -361,7 +421,10 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
             # rest threshold explain) is a steady turn, not a bias
             gate2 = cfg[20] * cfg[20]
             for i in range(3):
-                if (st[I_GLP + i] - st[I_B + i]) ** 2 > gate2 * (st[I_P + 7 * (i + 3)] + cfg[21] * cfg[21]):
+                pb = st[I_P + 7 * (i + 3)]
+                if cfg[26] > 0.0:
+                    pb = min(pb, cfg[26] * cfg[26])
+                if (st[I_GLP + i] - st[I_B + i]) ** 2 > gate2 * (pb + cfg[21] * cfg[21]):
                     still = False
         if still and cfg[22] > 0.0:
             # a slow turn across gravity moves the accelerometer's direction over the still
@@ -388,6 +451,9 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         m0 = A[0] * st[I_M] + A[1] * st[I_M + 1] + A[2] * st[I_M + 2]
         m1 = A[3] * st[I_M] + A[4] * st[I_M + 1] + A[5] * st[I_M + 2]
         m2 = A[6] * st[I_M] + A[7] * st[I_M + 1] + A[8] * st[I_M + 2]
+        coupled = cfg[25] != 0.0
+        if coupled:
+            _turn_sensitivity(st, A, g0 * s0, g0 * s1, g0 * s2)
         if acc_ok:
             # exponential average, normalised by the weight of the data seen so far (so that
             # the first sample does not linger), and R scaled by that weight below
@@ -397,6 +463,9 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
             m0 += k * (ax - m0)
             m1 += k * (ay - m1)
             m2 += k * (az - m2)
+            if coupled:
+                for i in range(9):
+                    st[I_SLP + i] *= 1.0 - k
         st[I_M] = m0
         st[I_M + 1] = m1
         st[I_M + 2] = m2
@@ -406,8 +475,12 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         m1 = ay
         m2 = az
 
-    # ---- update in units of g0: z/g0 = c + v, H = [I 0], adaptive R from the raw sample
+    # ---- update in units of g0: z/g0 = c + v, H = [I 0] (or [I G], G = -S/g0, when the low-pass
+    # is coupled to the bias), adaptive R from the raw sample
     status = STATUS_OK
+    b0 = st[3]
+    b1 = st[4]
+    b2 = st[5]
     if acc_ok:
         e0 = ax - g0 * c0
         e1 = ay - g0 * c1
@@ -426,24 +499,17 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         y0 = m0 / g0 - c0
         y1 = m1 / g0 - c1
         y2 = m2 / g0 - c2
-        # S = Pcc + r I
-        s00 = P[0] + r
-        s11 = P[6] + r
-        s22 = P[11] + r
-        if cfg[5] > 0.0:
-            s00 = max(s00, cfg[5])
-            s11 = max(s11, cfg[5])
-            s22 = max(s22, cfg[5])
-        i00, i01, i02, i11, i12, i22 = _inv3(s00, P[1], P[2], s11, P[7], s22)
-        K = _ekf.gain(P, i00, i01, i02, i11, i12, i22)
-        c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
-        if cfg[7] != 0.0:
-            P = _ekf.update_cov_joseph(P, K, r)
+        if cfg[12] > 0.0 and cfg[25] != 0.0 and not (at_rest and cfg[23] > 0.0):
+            g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0)
+            E = _ekf.innov_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22)
+            i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
+            K = _ekf.gain_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22, i00, i01, i02, i11, i12, i22)
+            c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
+            P = _ekf.update_cov_lp(P, K, g00, g01, g02, g10, g11, g12, g20, g21, g22)
         else:
-            P = _ekf.update_cov(P, K)
+            c0, c1, c2, P = _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2)
     else:
         status = STATUS_PREDICT_ONLY
-
     # ---- at rest: the low-passed gyroscope measures the bias, H = [0 I]
     if at_rest:
         rb = cfg[16] / h if density else cfg[16]
@@ -454,6 +520,14 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         K = _ekf.gain_bias(P, i00, i01, i02, i11, i12, i22)
         c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
         P = _ekf.update_cov_bias(P, K)
+
+    if cfg[25] != 0.0 and cfg[12] > 0.0:
+        # the low-pass was turned with the old bias estimate: move it as if turned with the new one
+        d0 = st[3] - b0
+        d1 = st[4] - b1
+        d2 = st[5] - b2
+        for i in range(3):
+            st[I_M + i] += st[I_SLP + 3 * i] * d0 + st[I_SLP + 3 * i + 1] * d1 + st[I_SLP + 3 * i + 2] * d2
 
     # ---- projection onto |c| = 1:  J = blockdiag((I - u u^T) / L, I), u = c / L
     L = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
