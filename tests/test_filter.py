@@ -352,3 +352,73 @@ def test_accelerometer_initialisation_sets_the_dcm_variance():
     assert np.abs(d.cov[0][:3, 3:]).max() <= 0.01 * Params().p_bias2_init * (1 + 1e-6)  # one prediction step: h P_bb
     lvl = estimate(np.zeros((3, 3)), acc, rate=100.0, cov=True, init="params")  # level start keeps P0
     assert np.all(np.diag(lvl.cov[0])[:2] > 0.5)
+
+
+def test_coupled_update_matches_matrix_form():
+    """The generated update for H = [I G] (low-pass coupled to the bias) against numpy."""
+    from dcmimu._kernels import _ekf
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(6, 6))
+    P = A @ A.T + 0.1 * np.eye(6)
+    G = rng.normal(size=(3, 3))
+    r = 0.3
+    H = np.hstack([np.eye(3), G])
+    tri = tuple(P[i, j] for i in range(6) for j in range(i, 6))
+    M = _ekf.cross_lp(tri, *G.ravel())
+    assert np.allclose(np.reshape(M, (6, 3)), P @ H.T, atol=1e-12)
+    S = H @ P @ H.T + r * np.eye(3)
+    E = _ekf.innov_lp(M, *G.ravel())
+    assert np.allclose([E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r], S[np.triu_indices(3)], atol=1e-12)
+    Si = np.linalg.inv(S)
+    K = _ekf.gain_lp(M, *Si[np.triu_indices(3)])
+    Km = P @ H.T @ Si
+    assert np.allclose(np.reshape(K, (6, 3)), Km, atol=1e-12)
+    Pn = _ekf.update_cov_lp(tri, K, M)
+    Pm = (np.eye(6) - Km @ H) @ P
+    assert np.allclose(Pn, Pm[np.triu_indices(6)], atol=1e-12)
+
+
+def test_lowpass_sensitivity_matches_finite_differences():
+    """S = dm/db of the carried low-pass m_k = (1 - k) A(w - b) m_(k-1) + k a_k, propagated as the
+    kernel does (S- = A S - [n]x, then S (1 - k)), against finite differences in b."""
+    from dcmimu._kernels import dcm as K
+    rng = np.random.default_rng(5)
+    n, h, k = 400, 0.005, 0.01
+    gyr = np.cumsum(rng.normal(scale=0.2, size=(n, 3)), axis=0)  # a smooth random rate, rad/s
+    acc = 9.81 * np.array([0.1, -0.2, 0.97]) + rng.normal(scale=0.5, size=(n, 3))
+    b = np.array([0.05, -0.02, 0.08])
+
+    def lowpass(bias, with_s=False):
+        m = acc[0].copy()
+        st = np.zeros(K.ST_LEN)
+        for i in range(1, n):
+            A = K.rotation(*(gyr[i] - bias), h)
+            mp = np.reshape(A, (3, 3)) @ m
+            if with_s:  # the derivative of the turn is -h [m_mid]x
+                K._turn_sensitivity(st, A, *(0.5 * h * (m + mp)))
+                st[K.I_SLP:K.I_SLP + 9] *= 1.0 - k
+            m = (1 - k) * mp + k * acc[i]
+        return m, st[K.I_SLP:K.I_SLP + 9].reshape(3, 3)
+
+    _, S = lowpass(b, with_s=True)
+    eps = 1e-6
+    Sd = np.column_stack([(lowpass(b + eps * e)[0] - lowpass(b - eps * e)[0]) / (2 * eps) for e in np.eye(3)])
+    assert np.abs(S).max() > 1.0  # not trivially small
+    # first order in the rotation per step (as the Jacobian of c): |w| h reaches 0.03 rad here
+    assert np.abs(S - Sd).max() < 0.01 * np.abs(Sd).max()
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
+    """Started in motion with +5/-4/+6 deg/s of bias: the coupled low-pass (default) reaches a much
+    smaller tilt error than the same filter without the coupling, and learns the bias."""
+    from dcmimu.experiments.metrics import rmse
+    from dcmimu.simulate import simulate
+    bias = np.radians([5.0, -4.0, 6.0])
+    s = simulate(60, 200.0, motion="mixed", seed=seed, rest_s=0.0, gyr_bias=bias)
+    on = estimate(s.gyr, s.acc, t=s.t)
+    off = estimate(s.gyr, s.acc, t=s.t, params=Params(lowpass_bias_coupling=False))
+    e_on = rmse(on.quat, s.quat, s.movement).inclination
+    e_off = rmse(off.quat, s.quat, s.movement).inclination
+    assert e_on < 0.8 and e_on < 0.6 * e_off
+    assert np.max(np.abs(on.bias[-1] - bias)) < np.radians(0.1)

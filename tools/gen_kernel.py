@@ -17,6 +17,7 @@ OUT = pathlib.Path(__file__).resolve().parents[1] / "src" / "dcmimu" / "_kernels
 IDX = [(i, j) for i in range(6) for j in range(i, 6)]  # upper triangle, row by row
 PNAMES = [f"p{i}{j}" for i, j in IDX]
 KNAMES = [f"k{i}{j}" for i in range(6) for j in range(3)]
+MNAMES = [f"m{i}{j}" for i in range(6) for j in range(3)]
 
 
 def sym_P() -> sp.Matrix:
@@ -35,13 +36,15 @@ def code(e: sp.Expr) -> str:
 
 
 def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str) -> str:
-    """One numba function; argument "P" stands for the 21 entries, "K" for the 18 gains."""
+    """One numba function; argument "P" stands for the 21 entries, "K" and "M" for 18 (6x3, row-major)."""
     reps, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
     lines = ["", "", "@njit(**_NB)", f"def {name}({', '.join(args)}):", f'    """{doc}"""']
     if "P" in args:
         lines.append(f"    ({', '.join(PNAMES)}) = P")
     if "K" in args:
         lines.append(f"    ({', '.join(KNAMES)}) = K")
+    if "M" in args:
+        lines.append(f"    ({', '.join(MNAMES)}) = M")
     for s, e in reps:
         lines.append(f"    {s} = {code(e)}")
     res = ", ".join(code(e) for e in red)
@@ -121,16 +124,20 @@ def main() -> None:
     H[:, 0:3] = sp.eye(3)
     H[:, 3:6] = G
     gn = [str(x) for x in G]
-    HPH = H * P * H.T
-    parts.append(emit("innov_lp", ["P"] + gn, [HPH[i, j] for i in range(3) for j in range(i, 3)],
-                      "H P H^T for H = [I G] (upper triangle, 6 values); add r I for S."))
+    # with M = P H^T (6x3): S = H M + r I = M[0:3] + G M[3:6] + r I, K = M S^-1, P+ = P - K M^T
     PHt = P * H.T
-    Kl = PHt * Si
-    parts.append(emit("gain_lp", ["P"] + gn + list(map(str, si)), [Kl[i, j] for i in range(6) for j in range(3)],
-                      "Kalman gain K = P H^T S^-1 for H = [I G], row-major (18 values)."))
-    upd_l = (sp.eye(6) - K * H) * P
-    parts.append(emit("update_cov_lp", ["P", "K"] + gn, [upd_l[i, j] for i, j in IDX],
-                      "Standard-form update P = (I - K H) P for H = [I G] (upper triangle)."))
+    parts.append(emit("cross_lp", ["P"] + gn, [PHt[i, j] for i in range(6) for j in range(3)],
+                      "M = P H^T for H = [I G], row-major (18 values)."))
+    M = sp.Matrix(6, 3, sp.symbols(" ".join(MNAMES)))
+    HM = M[0:3, :] + G * M[3:6, :]
+    parts.append(emit("innov_lp", ["M"] + gn, [HM[i, j] for i in range(3) for j in range(i, 3)],
+                      "H P H^T = M[0:3] + G M[3:6] (upper triangle, 6 values); add r I for S."))
+    Kl = M * Si
+    parts.append(emit("gain_lp", ["M"] + list(map(str, si)), [Kl[i, j] for i in range(6) for j in range(3)],
+                      "Kalman gain K = M S^-1, row-major (18 values)."))
+    upd_l = P - K * M.T
+    parts.append(emit("update_cov_lp", ["P", "K", "M"], [upd_l[i, j] for i, j in IDX],
+                      "Standard-form update P = (I - K H) P = P - K M^T (upper triangle)."))
 
     # projection: J = blockdiag((I - u u^T) / L, I) with unit u;  P <- J P J^T, written with the
     # rank-one structure: v = Pcc u, a = u^T v, Pcc' = (Pcc - u v^T - v u^T + a u u^T) / L^2,

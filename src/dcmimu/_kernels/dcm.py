@@ -279,22 +279,18 @@ def _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2):
 def _turn_sensitivity(st, A, n0, n1, n2):
     """S- = A S - [n]x for the low-pass sensitivity S = d m / d b (n = h g0 c_mid)."""
     S = I_SLP
-    t = np.empty(9)
-    for i in range(3):
-        a0 = A[3 * i]
-        a1 = A[3 * i + 1]
-        a2 = A[3 * i + 2]
-        for j in range(3):
-            t[3 * i + j] = a0 * st[S + j] + a1 * st[S + 3 + j] + a2 * st[S + 6 + j]
-    st[S + 0] = t[0]
-    st[S + 1] = t[1] + n2
-    st[S + 2] = t[2] - n1
-    st[S + 3] = t[3] - n2
-    st[S + 4] = t[4]
-    st[S + 5] = t[5] + n0
-    st[S + 6] = t[6] + n1
-    st[S + 7] = t[7] - n0
-    st[S + 8] = t[8]
+    s00, s01, s02 = st[S], st[S + 1], st[S + 2]
+    s10, s11, s12 = st[S + 3], st[S + 4], st[S + 5]
+    s20, s21, s22 = st[S + 6], st[S + 7], st[S + 8]
+    st[S + 0] = A[0] * s00 + A[1] * s10 + A[2] * s20
+    st[S + 1] = A[0] * s01 + A[1] * s11 + A[2] * s21 + n2
+    st[S + 2] = A[0] * s02 + A[1] * s12 + A[2] * s22 - n1
+    st[S + 3] = A[3] * s00 + A[4] * s10 + A[5] * s20 - n2
+    st[S + 4] = A[3] * s01 + A[4] * s11 + A[5] * s21
+    st[S + 5] = A[3] * s02 + A[4] * s12 + A[5] * s22 + n0
+    st[S + 6] = A[6] * s00 + A[7] * s10 + A[8] * s20 + n1
+    st[S + 7] = A[6] * s01 + A[7] * s11 + A[8] * s21 - n0
+    st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -501,11 +497,12 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         y2 = m2 / g0 - c2
         if cfg[12] > 0.0 and cfg[25] != 0.0 and not (at_rest and cfg[23] > 0.0):
             g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0)
-            E = _ekf.innov_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22)
+            M = _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22)
+            E = _ekf.innov_lp(M, g00, g01, g02, g10, g11, g12, g20, g21, g22)
             i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
-            K = _ekf.gain_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22, i00, i01, i02, i11, i12, i22)
+            K = _ekf.gain_lp(M, i00, i01, i02, i11, i12, i22)
             c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
-            P = _ekf.update_cov_lp(P, K, g00, g01, g02, g10, g11, g12, g20, g21, g22)
+            P = _ekf.update_cov_lp(P, K, M)
         else:
             c0, c1, c2, P = _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2)
     else:
