@@ -47,6 +47,12 @@ def plot_result(res: Result, path: Union[str, pathlib.Path], t: Optional[np.ndar
     for k, axis in enumerate("xyz"):
         ax2.plot(t, b[:, k], color=colors[k], lw=1.0, label=f"bias {axis}")
         ax2.fill_between(t, b[:, k] - s[:, k], b[:, k] + s[:, k], color=colors[k], alpha=0.2, lw=0)
+    # scale to the estimates, not to the prior's ±1σ at the start (20 deg/s by default)
+    fin = np.isfinite(b).all(1) & np.isfinite(s).all(1)
+    if fin.any():
+        lo, hi = float(b[fin].min()), float(b[fin].max())
+        pad = max(3.0 * float(np.median(s[fin])), 0.1 * (hi - lo), 0.2)
+        ax2.set_ylim(lo - pad, hi + pad)
     ax2.set_ylabel("gyro bias ±1σ [deg/s]")
     ax2.set_xlabel("time [s]")
     ax2.legend(fontsize=8, loc="upper right")
