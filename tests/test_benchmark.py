@@ -114,3 +114,10 @@ def test_advance_predicts_with_the_gyro_and_shift_applies_to_all(trial_dir):
     # simulated data has no time offset: a shift can only add error, to every estimator
     for name in ests:
         assert b.mean(name) > a.mean(name)
+
+
+def test_figure_credit_only_for_broad_trials():
+    from dcmimu.experiments.demo import credit_for
+    assert "CC BY 4.0" in credit_for(["02_undisturbed_slow_rotation_B", "24_disturbed_tapping_A"])
+    assert "excerpt" not in credit_for(["02_undisturbed_slow_rotation_B"])
+    assert credit_for(["02_undisturbed_slow_rotation_B", "my_drone_log"]) == "" and credit_for([]) == ""

@@ -290,12 +290,12 @@ def broad(directory, estimators, bias, from_motion, trials, shift_ms, out) -> No
                                    progress=lambda e, t: bar.update(1), shift_s=shift_ms * 1e-3)
         click.echo(bm.format_table(res))
         if out:
-            from dcmimu.experiments.demo import CREDIT
+            from dcmimu.experiments.demo import credit_for
             from dcmimu.experiments.plots import plot_benchmark
 
             paths = bm.save(res, out)
             png = paths[0].with_suffix(".png")
-            plot_benchmark(res, png, credit=CREDIT)
+            plot_benchmark(res, png, credit=credit_for(res.trials))
             click.echo("wrote " + ", ".join(str(p) for p in paths + [png]), err=True)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import re
 from dataclasses import dataclass
 from importlib import resources
 
@@ -14,6 +15,15 @@ from dcmimu.params import Params
 SAMPLE_NAME = "broad_02_excerpt.h5"
 CREDIT = ("Data: BROAD trial 02 (excerpt), Laidig et al., Data 6(7), 2021, "
           "doi:10.3390/data6070072, CC BY 4.0")
+#: Attribution for figures made from BROAD trials (names like ``02_undisturbed_slow_rotation_B``).
+BROAD_CREDIT = CREDIT.replace("trial 02 (excerpt)", "trials")
+BROAD_NAME = re.compile(r"^\d\d_(undisturbed|disturbed)_")
+
+
+def credit_for(trial_names) -> str:
+    """The BROAD attribution when every name is a BROAD trial name, else an empty string."""
+    names = list(trial_names)
+    return BROAD_CREDIT if names and all(BROAD_NAME.match(n) for n in names) else ""
 
 
 def sample_path() -> pathlib.Path:

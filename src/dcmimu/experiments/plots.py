@@ -138,9 +138,9 @@ def reproduction_figures(rep, out_dir: Union[str, pathlib.Path]) -> dict:
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
     if "BROAD" in rep.bias_sweep:
-        from dcmimu.experiments.demo import CREDIT
+        from dcmimu.experiments.demo import BROAD_CREDIT
 
-        fig.text(0.01, 0.003, CREDIT.replace("trial 02 (excerpt)", "trials"), fontsize=7, color="0.4")
+        fig.text(0.01, 0.003, BROAD_CREDIT, fontsize=7, color="0.4")
     fig.tight_layout(rect=(0, 0.02, 1, 1))
     names["bias"] = "fig_bias_sweep.png"
     fig.savefig(d / names["bias"], dpi=100)
