@@ -422,3 +422,26 @@ def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
     e_off = rmse(off.quat, s.quat, s.movement).inclination
     assert e_on < 0.8 and e_on < 0.6 * e_off
     assert np.max(np.abs(on.bias[-1] - bias)) < np.radians(0.1)
+
+
+def test_bias_variance_rises_when_motion_resumes():
+    """After a detected rest, the first step in motion adds motion_bias_std^2 to each bias variance."""
+    p = Params()
+    f = DCMIMU(p)
+    acc = np.array([0.0, 0.0, p.g0])
+    still = np.radians([0.3, -0.2, 0.1])
+    for _ in range(500):  # 5 s at 100 Hz: rest is detected after 1.5 s
+        f.update(still, acc, 0.01)
+    assert f.get_state().raw[dcmimu._kernels.dcm.I_REST] == 1.0
+    before = np.diag(f.cov)[3:].copy()
+    f.update(still + np.radians([40.0, 0.0, 0.0]), acc + [0.0, 2.0, 0.0], 0.01)  # a jolt: rest ends
+    assert f.get_state().raw[dcmimu._kernels.dcm.I_REST] == 0.0
+    grow = np.diag(f.cov)[3:] - before
+    q = 0.01 * p.q_bias2  # the step's own process noise
+    assert np.allclose(grow, p.motion_bias_std**2 + q, rtol=0.05)
+    g = DCMIMU(p.replace(motion_bias_std=0.0))
+    for _ in range(500):
+        g.update(still, acc, 0.01)
+    b0 = np.diag(g.cov)[3:].copy()
+    g.update(still + np.radians([40.0, 0.0, 0.0]), acc + [0.0, 2.0, 0.0], 0.01)
+    assert np.all(np.diag(g.cov)[3:] - b0 < 0.1 * p.motion_bias_std**2)

@@ -99,6 +99,12 @@ class Params:
         would take its rate for a bias). Dimensionless, 0 = no gate.
     rest_rate_tol : float
         The rate, rad/s, tolerated in that gate on top of the bias uncertainty.
+    motion_bias_std : float
+        Rad/s (default 0.3 °/s). The zero-rate update measures the bias at zero rate; in
+        motion the gyroscope's rate-dependent errors (scale factor and its asymmetry,
+        g-sensitivity) make the bias that fits the data differ from it. When motion
+        resumes after rest, this variance is added to the bias states, so that the filter
+        learns the bias of the motion instead of holding on to the one of the rest. 0 = off.
     rest_gate_bias_max : float
         The bias standard deviation used in that gate is capped at this, rad/s (default
         6 °/s): right after a cold start, when the bias is still uncertain by the full
@@ -156,6 +162,7 @@ class Params:
     p_dcm2_accel_init: float = 0.01
     lowpass_bias_coupling: bool = True
     rest_gate_bias_max: float = math.radians(6.0)
+    motion_bias_std: float = math.radians(0.3)
 
     def __post_init__(self) -> None:
         x0 = tuple(float(v) for v in self.x0)
@@ -166,7 +173,7 @@ class Params:
             raise ValueError("Params.x0: the DCM vector (first three entries) must not be zero")
         positive = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
         non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
-                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max")
+                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std")
         positive += ("rest_bias_r2", "rest_lowpass_s")
         for name in positive + non_negative:
             v = getattr(self, name)
@@ -189,7 +196,7 @@ class Params:
             p_dcm2_init=1.0**2, p_bias2_init=0.1**2, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
             yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
             prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
-            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False,
+            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0,
         )
 
     @classmethod
@@ -244,4 +251,5 @@ class Params:
         cfg[24] = self.p_dcm2_accel_init
         cfg[25] = 1.0 if self.lowpass_bias_coupling else 0.0
         cfg[26] = self.rest_gate_bias_max
+        cfg[27] = self.motion_bias_std ** 2
         return cfg

@@ -67,6 +67,7 @@ Configuration ``cfg`` (float64, length ``CFG_LEN``)::
          H = [I, -S/g0], and move m by S db when the bias estimate changes by db
     [26] rest detection gate: the bias standard deviation used in the gate is capped at this
          (rad/s), 0 = no cap
+    [27] variance added to the bias states when motion resumes after rest ((rad/s)^2), 0 = off
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ from dcmimu._kernels import _ekf
 
 ST_LEN = 129
 I_KDEV = 117
-CFG_LEN = 27
+CFG_LEN = 28
 
 I_C = 0
 I_B = 3
@@ -437,6 +438,12 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         else:
             st[I_REST_T] = 0.0
         at_rest = st[I_REST_T] >= cfg[15]
+    if cfg[27] > 0.0 and st[I_REST] == 1.0 and not at_rest:
+        # motion resumes: the zero-rate update measured the bias at zero rate, and the bias seen
+        # in motion differs from it by rate-dependent gyro errors (variance cfg[27])
+        q = cfg[27]
+        P = (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13], P[14],
+             P[15] + q, P[16], P[17], P[18] + q, P[19], P[20] + q)
     st[I_REST] = 1.0 if at_rest else 0.0
 
     # ---- measurement: the accelerometer sample, or its low-pass carried along by the gyroscope
