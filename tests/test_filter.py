@@ -348,7 +348,9 @@ def test_accelerometer_initialisation_sets_the_dcm_variance():
     # the default starts from the accuracy of one accelerometer sample (plus what one step of
     # the bias prior adds, h^2 sigma_b^2); with 0, from P0 = 1
     h2sb2 = 0.01**2 * Params().p_bias2_init
-    assert np.all(np.diag(d.cov[0])[:3] <= 0.01 + h2sb2 + 1e-9) and np.all(np.diag(p.cov[0])[:2] > 0.5)
+    p0 = Params().p_dcm2_accel_init
+    assert np.all(np.diag(d.cov[0])[:3] <= p0 + h2sb2 + 1e-9) and np.all(np.diag(d.cov[0])[:2] >= p0 * (1 - 1e-3))
+    assert np.all(np.diag(p.cov[0])[:2] > 0.5)
     assert np.abs(d.cov[0][:3, 3:]).max() <= 0.01 * Params().p_bias2_init * (1 + 1e-6)  # one prediction step: h P_bb
     lvl = estimate(np.zeros((3, 3)), acc, rate=100.0, cov=True, init="params")  # level start keeps P0
     assert np.all(np.diag(lvl.cov[0])[:2] > 0.5)

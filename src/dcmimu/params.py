@@ -53,7 +53,8 @@ class Params:
     p_dcm2_accel_init : float
         Variance of the DCM states once c has been taken from the first accelerometer
         sample (``init="accel"``): that sample is off by the acceleration at that moment,
-        about 0.1 rad for 1 m/s², hence 0.01. 0 = keep ``p_dcm2_init`` (paper).
+        about 0.05 rad for the 0.5 m/s² of handheld motion, hence 0.0025 (0.01, for 1 m/s²,
+        does worse on BROAD started in motion). 0 = keep ``p_dcm2_init`` (paper).
     x0 : tuple of 6 floats
         Initial state (c1, c2, c3, b1, b2, b3), used with ``init="params"``; c is
         normalised, b in rad/s.
@@ -159,7 +160,7 @@ class Params:
     rest_rate_tol: float = math.radians(0.5)
     rest_acc_drift: float = 0.02
     rest_acc_r2: float = 0.01
-    p_dcm2_accel_init: float = 0.01
+    p_dcm2_accel_init: float = 0.0025
     lowpass_bias_coupling: bool = True
     rest_gate_bias_max: float = math.radians(6.0)
     motion_bias_std: float = math.radians(0.3)
