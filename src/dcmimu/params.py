@@ -64,7 +64,9 @@ class Params:
         the exact prediction: by the same rotation) and re-orthogonalises it against c.
     joseph : bool
         Joseph-form covariance update (paper). With H = [I 0] the standard form that
-        ``Params()`` uses equals it to rounding in float64 (tested) and is cheaper.
+        ``Params()`` uses equals it to rounding in float64 (tested) and is cheaper. The
+        update through the coupled low-pass (``lowpass_bias_coupling``) is always in
+        standard form; ``joseph`` then applies to the updates at rest.
     s_clamp : float
         Lower bound on the diagonal of S (units of g0²), 0 = off (C++: 1e-8).
     p_increment : float
