@@ -32,6 +32,16 @@ def _gyro_sample(gyr, dt, k, pend):
 
 
 @njit(**_NB)
+def _unit_acc(acc, k):
+    """Row k of the accelerometer scaled to unit length, and whether it was usable (finite, non-zero)."""
+    ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
+    na = math.sqrt(ax * ax + ay * ay + az * az)
+    if math.isfinite(na) and na > 0.0:
+        return ax / na, ay / na, az / na, True
+    return ax, ay, az, False
+
+
+@njit(**_NB)
 def madgwick_run(q, gyr, acc, dt, beta, out_q, status):
     """Madgwick's IMU filter over all rows; q (4,) is the running state."""
     pend = 0.0
@@ -47,12 +57,8 @@ def madgwick_run(q, gyr, acc, dt, beta, out_q, status):
         d1 = 0.5 * (q0 * gx + q2 * gz - q3 * gy)
         d2 = 0.5 * (q0 * gy - q1 * gz + q3 * gx)
         d3 = 0.5 * (q0 * gz + q1 * gy - q2 * gx)
-        ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
-        na = math.sqrt(ax * ax + ay * ay + az * az)
-        if math.isfinite(na) and na > 0.0:
-            ax /= na
-            ay /= na
-            az /= na
+        ax, ay, az, acc_ok = _unit_acc(acc, k)
+        if acc_ok:
             f0 = 2.0 * (q1 * q3 - q0 * q2) - ax
             f1 = 2.0 * (q0 * q1 + q2 * q3) - ay
             f2 = 2.0 * (0.5 - q1 * q1 - q2 * q2) - az
@@ -90,12 +96,8 @@ def mahony_run(q, b, gyr, acc, dt, kp, ki, out_q, out_b, status):
             out_b[k, :] = b
             continue
         q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-        ax, ay, az = acc[k, 0], acc[k, 1], acc[k, 2]
-        na = math.sqrt(ax * ax + ay * ay + az * az)
-        if math.isfinite(na) and na > 0.0:
-            ax /= na
-            ay /= na
-            az /= na
+        ax, ay, az, acc_ok = _unit_acc(acc, k)
+        if acc_ok:
             v0 = 2.0 * (q1 * q3 - q0 * q2)
             v1 = 2.0 * (q0 * q1 + q2 * q3)
             v2 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3

@@ -349,6 +349,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[17])
     g0 = cfg[0]
     density = cfg[11] != 0.0
+    coupled = cfg[25] != 0.0 and cfg[12] > 0.0  # the low-pass coupled to the bias estimate
     P = _load_cov(st)
 
     # previous a-posteriori c (kept for the published yaw) and bias-corrected rate
@@ -454,7 +455,6 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         m0 = A[0] * st[I_M] + A[1] * st[I_M + 1] + A[2] * st[I_M + 2]
         m1 = A[3] * st[I_M] + A[4] * st[I_M + 1] + A[5] * st[I_M + 2]
         m2 = A[6] * st[I_M] + A[7] * st[I_M + 1] + A[8] * st[I_M + 2]
-        coupled = cfg[25] != 0.0
         if coupled:
             _turn_sensitivity(st, A, g0 * s0, g0 * s1, g0 * s2)
         if acc_ok:
@@ -502,7 +502,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         y0 = m0 / g0 - c0
         y1 = m1 / g0 - c1
         y2 = m2 / g0 - c2
-        if cfg[12] > 0.0 and cfg[25] != 0.0 and not (at_rest and cfg[23] > 0.0):
+        if coupled and not (at_rest and cfg[23] > 0.0):
             g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0)
             M = _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22)
             E = _ekf.innov_lp(M, g00, g01, g02, g10, g11, g12, g20, g21, g22)
@@ -525,7 +525,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
         P = _ekf.update_cov_bias(P, K)
 
-    if cfg[25] != 0.0 and cfg[12] > 0.0:
+    if coupled:
         # the low-pass was turned with the old bias estimate: move it as if turned with the new one
         d0 = st[3] - b0
         d1 = st[4] - b1
