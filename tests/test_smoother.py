@@ -26,19 +26,22 @@ def test_smoother_beats_filter_on_simulated_motion(sim):
     assert np.all(s.bias_std[0] < 0.5 * f.bias_std[0])
 
 
-def test_backward_pass_matches_plain_numpy_rts(sim):
+@pytest.mark.parametrize("params", [Params(), Params(gyr_scale_std=0.0)], ids=["9 states", "6 states"])
+def test_backward_pass_matches_plain_numpy_rts(sim, params):
     n = 1500
-    params, cfg = _config(Params(), "accel")
+    params, cfg = _config(params, "accel")
     cfg[18] = 1.0
+    N, T, nf = _sm.record_shapes(cfg)
+    assert N == (9 if params.gyr_scale_std > 0 else 6)
     g, a, h = prepare_inputs(sim.gyr[:n], sim.acc[:n], t=sim.t[:n])
     st = _initial_state(params)
-    xm, Pm, Fr, xp, Pp = (np.empty((n, 6)), np.empty((n, 21)), np.empty((n, 12)), np.empty((n, 6)), np.empty((n, 21)))
+    xm, Pm, Fr, xp, Pp = (np.empty((n, N)), np.empty((n, T)), np.empty((n, nf)), np.empty((n, N)), np.empty((n, T)))
     status = np.empty(n, dtype=np.int8)
     _sm.forward(st, cfg, g, a, h, xm, Pm, Fr, xp, Pp, status)
-    iu = np.triu_indices(6)
+    iu = np.triu_indices(N)
 
     def full(tri):
-        M = np.zeros((6, 6))
+        M = np.zeros((N, N))
         M[iu] = tri
         return M + np.triu(M, 1).T
 
@@ -49,9 +52,11 @@ def test_backward_pass_matches_plain_numpy_rts(sim):
     Ps = full(Pp[-1])
     out = [xs]
     for k in range(n - 2, -1, -1):
-        F = np.eye(6)
+        F = np.eye(N)
         F[:3, :3] = Fr[k + 1, :9].reshape(3, 3)
-        F[:3, 3:] = -skew(Fr[k + 1, 9:])
+        F[:3, 3:6] = -skew(Fr[k + 1, 9:12])
+        if N == 9:  # d c- / d k = d c- / d b diag(g - b)
+            F[:3, 6:] = -skew(Fr[k + 1, 9:12]) @ np.diag(Fr[k + 1, 12:15])
         Pk, Pn = full(Pp[k]), full(Pm[k + 1])
         C = Pk @ F.T @ np.linalg.inv(Pn)
         xs = xp[k] + C @ (xs - xm[k + 1])
@@ -59,10 +64,14 @@ def test_backward_pass_matches_plain_numpy_rts(sim):
         Ps = Pk + C @ (Ps - Pn) @ C.T
         out.append(xs)
     ref = np.array(out[::-1])
-    res = estimate(sim.gyr[:n], sim.acc[:n], t=sim.t[:n], smooth=True, cov=True)
-    assert np.allclose(res.dcm, ref[:, :3], atol=1e-10) and np.allclose(res.bias, ref[:, 3:], atol=1e-10)
-    assert np.allclose(res.cov[0], Ps, rtol=1e-6, atol=1e-14)
+    res = estimate(sim.gyr[:n], sim.acc[:n], t=sim.t[:n], params=params, smooth=True, cov=True)
+    assert np.allclose(res.dcm, ref[:, :3], atol=1e-10) and np.allclose(res.bias, ref[:, 3:6], atol=1e-10)
+    assert np.allclose(res.cov[0], Ps[:6, :6], rtol=1e-6, atol=1e-14)
     assert np.linalg.eigvalsh(res.cov).min() > -1e-12
+    if N == 9:
+        assert np.allclose(res.gyr_scale, ref[-1, 6:], atol=1e-12)
+    else:
+        assert res.gyr_scale is None
 
 
 def test_smoother_keeps_rows_with_missing_samples(sim):

@@ -18,11 +18,17 @@ IDX = [(i, j) for i in range(6) for j in range(i, 6)]  # upper triangle, row by 
 PNAMES = [f"p{i}{j}" for i, j in IDX]
 KNAMES = [f"k{i}{j}" for i in range(6) for j in range(3)]
 MNAMES = [f"m{i}{j}" for i in range(6) for j in range(3)]
+# the 9-state filter with gyroscope scale errors: x = (c, b, k)
+IDX9 = [(i, j) for i in range(9) for j in range(i, 9)]
+PNAMES9 = [f"p{i}{j}" for i, j in IDX9]
+KNAMES9 = [f"k{i}{j}" for i in range(9) for j in range(3)]
+MNAMES9 = [f"m{i}{j}" for i in range(9) for j in range(3)]
 
 
-def sym_P() -> sp.Matrix:
-    s = {n: sp.Symbol(n) for n in PNAMES}
-    return sp.Matrix(6, 6, lambda i, j: s[f"p{min(i, j)}{max(i, j)}"])
+def sym_P(n: int = 6) -> sp.Matrix:
+    names = PNAMES if n == 6 else PNAMES9
+    s = {m: sp.Symbol(m) for m in names}
+    return sp.Matrix(n, n, lambda i, j: s[f"p{min(i, j)}{max(i, j)}"])
 
 
 def skew(v):
@@ -35,21 +41,118 @@ def code(e: sp.Expr) -> str:
     return re.sub(r"\b(\w+)\*\*2\b", r"(\1*\1)", src)
 
 
-def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str) -> str:
-    """One numba function; argument "P" stands for the 21 entries, "K" and "M" for 18 (6x3, row-major)."""
+def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6) -> str:
+    """One numba function; argument "P" stands for the 21 entries (45 with n = 9), "K" and
+    "M" for 18 (6x3, row-major; 27 with n = 9)."""
     reps, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
     lines = ["", "", "@njit(**_NB)", f"def {name}({', '.join(args)}):", f'    """{doc}"""']
+    pn, kn, mn = (PNAMES, KNAMES, MNAMES) if n == 6 else (PNAMES9, KNAMES9, MNAMES9)
     if "P" in args:
-        lines.append(f"    ({', '.join(PNAMES)}) = P")
+        lines.append(f"    ({', '.join(pn)}) = P")
     if "K" in args:
-        lines.append(f"    ({', '.join(KNAMES)}) = K")
+        lines.append(f"    ({', '.join(kn)}) = K")
     if "M" in args:
-        lines.append(f"    ({', '.join(MNAMES)}) = M")
+        lines.append(f"    ({', '.join(mn)}) = M")
     for s, e in reps:
         lines.append(f"    {s} = {code(e)}")
     res = ", ".join(code(e) for e in red)
     lines.append(f"    return ({res},)")
     return "\n".join(lines)
+
+
+def nine_states() -> list[str]:
+    """The same algebra with three gyroscope scale-error states k: the corrected rate is
+    w = (1 - k) (g - b), so d c-/d k = d c-/d b diag(u) with u = g - b."""
+    P = sym_P(9)
+    parts = []
+    si = sp.symbols("i00 i01 i02 i11 i12 i22")
+    Si = sp.Matrix([[si[0], si[1], si[2]], [si[1], si[3], si[4]], [si[2], si[4], si[5]]])
+    qd, qb, qk, L = sp.symbols("qd qb qk L")
+    A = sp.Matrix(3, 3, sp.symbols("a00 a01 a02 a10 a11 a12 a20 a21 a22"))
+    svec = sp.Matrix(sp.symbols("s0 s1 s2"))
+    uvec = sp.Matrix(sp.symbols("u0 u1 u2"))
+    # F = [[A, B, B diag(u)], [0, I, 0], [0, 0, I]] with B = -[s]x. Only the c rows change:
+    # with X = [A, B, B diag(u)] (3x9), P-[c, :] = X P and P-[c, c] = X P X^T. Written in
+    # stages, Y = P[b, :] + diag(u) P[k, :], Z = A P[c, :] + B Y, P-[c, c] = Z X^T,
+    # which the expanded product would recompute many times over.
+    F = sp.eye(9)
+    F[0:3, 0:3] = A
+    F[0:3, 3:6] = -skew(svec)
+    F[0:3, 6:9] = -skew(svec) * sp.diag(*uvec)
+    Pp = F * P * F.T + sp.diag(qd, qd, qd, qb, qb, qb, qk, qk, qk)  # the definition (tests)
+    Y = sp.Matrix(3, 9, lambda i, j: P[3 + i, j] + uvec[i] * P[6 + i, j])
+    ysym = sp.Matrix(3, 9, lambda i, j: sp.Symbol(f"y{i}{j}"))
+    Z = A * P[0:3, :] - skew(svec) * ysym
+    zsym = sp.Matrix(3, 9, lambda i, j: sp.Symbol(f"z{i}{j}"))
+    X = F[0:3, :]
+    out = []
+    for i, j in IDX9:
+        if i < 3 and j < 3:
+            e = (zsym[i, :] * X[j, :].T)[0, 0] + (qd if i == j else 0)
+        elif i < 3:
+            e = zsym[i, j]
+        else:
+            e = Pp[i, j]
+        out.append(e)
+    name = "predict_cov9"
+    args = ["P"] + [str(x) for x in A] + ["s0", "s1", "s2", "u0", "u1", "u2", "qd", "qb", "qk"]
+    lines = ["", "", "@njit(**_NB)", f"def {name}({', '.join(args)}):",
+             '    """Predicted 9-state covariance, F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]."""',
+             f"    ({', '.join(PNAMES9)}) = P"]
+    lines += [f"    y{i}{j} = {code(Y[i, j])}" for i in range(3) for j in range(9)]
+    lines += [f"    z{i}{j} = {code(sp.expand(Z[i, j]))}" for i in range(3) for j in range(9)]
+    lines.append(f"    return ({', '.join(code(e) for e in out)},)")
+    parts.append("\n".join(lines))
+    check = [sp.expand(e.subs({zsym[a, b]: Z[a, b] for a in range(3) for b in range(9)})
+                       .subs({ysym[a, b]: Y[a, b] for a in range(3) for b in range(9)}) - Pp[i, j])
+             for e, (i, j) in zip(out, IDX9)]
+    assert all(c == 0 for c in check), "staged prediction differs from F P F^T + Q"
+    # zero-rate update of the bias, H = [0 I 0]
+    Kb = P[:, 3:6] * Si
+    parts.append(emit("gain_bias9", ["P"] + list(map(str, si)), [Kb[i, j] for i in range(9) for j in range(3)],
+                      "Gain for a direct bias measurement (H = [0 I 0]): K = P[:, 3:6] S^-1, row-major.", 9))
+    K = sp.Matrix(9, 3, sp.symbols(" ".join(KNAMES9)))
+    upd_b = P - K * P[3:6, :]
+    parts.append(emit("update_cov_bias9", ["P", "K"], [upd_b[i, j] for i, j in IDX9],
+                      "Standard-form update P = (I - K H) P for H = [0 I 0] (upper triangle).", 9))
+    # accelerometer update, H = [I G Gk] (G = Gk = 0: the raw sample, H = [I 0 0])
+    G = sp.Matrix(3, 3, sp.symbols("g00 g01 g02 g10 g11 g12 g20 g21 g22"))
+    Gk = sp.Matrix(3, 3, sp.symbols("h00 h01 h02 h10 h11 h12 h20 h21 h22"))
+    H = sp.zeros(3, 9)
+    H[:, 0:3] = sp.eye(3)
+    H[:, 3:6] = G
+    H[:, 6:9] = Gk
+    gn = [str(x) for x in G] + [str(x) for x in Gk]
+    PHt = P * H.T
+    parts.append(emit("cross9", ["P"] + gn, [PHt[i, j] for i in range(9) for j in range(3)],
+                      "M = P H^T for H = [I G Gk], row-major (27 values).", 9))
+    M = sp.Matrix(9, 3, sp.symbols(" ".join(MNAMES9)))
+    HM = M[0:3, :] + G * M[3:6, :] + Gk * M[6:9, :]
+    parts.append(emit("innov9", ["M"] + gn, [HM[i, j] for i in range(3) for j in range(i, 3)],
+                      "H P H^T = M[0:3] + G M[3:6] + Gk M[6:9] (upper triangle); add r I for S.", 9))
+    Kl = M * Si
+    parts.append(emit("gain9", ["M"] + list(map(str, si)), [Kl[i, j] for i in range(9) for j in range(3)],
+                      "Kalman gain K = M S^-1, row-major (27 values).", 9))
+    upd_l = P - K * M.T
+    parts.append(emit("update_cov9", ["P", "K", "M"], [upd_l[i, j] for i, j in IDX9],
+                      "Standard-form update P = P - K M^T (upper triangle).", 9))
+    # projection onto |c| = 1, J = blockdiag((I - u u^T) / L, I, I)
+    u = sp.Matrix(sp.symbols("u0 u1 u2"))
+    vs = sp.Matrix(sp.symbols("v0 v1 v2"))
+    al = sp.Symbol("al")
+    Pcc = P[0:3, 0:3]
+    Pcx = P[0:3, 3:9]
+    Pj = P.copy()
+    Pj[0:3, 0:3] = (Pcc - u * vs.T - vs * u.T + al * u * u.T) / L**2
+    Pj[0:3, 3:9] = (Pcx - u * (u.T * Pcx)) / L
+    v_expr = Pcc * u
+    body = emit("project_cov9", ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in IDX9],
+                "Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I, I).", 9)
+    pre = [f"    v{k} = {code(v_expr[k])}" for k in range(3)] + ["    al = u0 * v0 + u1 * v1 + u2 * v2"]
+    lines = body.split("\n")
+    at = next(i for i, ln in enumerate(lines) if ln.strip().startswith("(p00"))
+    parts.append("\n".join(lines[:at + 1] + pre + lines[at + 1:]))
+    return parts
 
 
 def main() -> None:
@@ -157,6 +260,8 @@ def main() -> None:
     lines = body.split("\n")
     at = next(i for i, ln in enumerate(lines) if ln.strip().startswith("(p00"))
     parts.append("\n".join(lines[:at + 1] + pre + lines[at + 1:]))
+
+    parts += nine_states()
 
     head = ('"""Generated by tools/gen_kernel.py from the matrix equations of SPEC §1. Do not edit.\n\n'
             'The symmetric covariance P is passed as its upper triangle, row by row:\n'

@@ -54,6 +54,9 @@ class Result:
         Full state covariance after each step (``estimate(..., cov=True)``).
     params : Params
         The parameters of the run.
+    gyr_scale : (3,) ndarray or None
+        Estimated scale-factor error k of each gyroscope axis at the end of the run (the
+        rate is taken as (1 − k)·(g − b)); None when ``params.gyr_scale_std`` is 0.
     """
 
     quat: np.ndarray
@@ -68,6 +71,7 @@ class Result:
     dt: np.ndarray
     cov: Optional[np.ndarray]
     params: Params
+    gyr_scale: Optional[np.ndarray] = None
 
     def __len__(self) -> int:
         return self.quat.shape[0]
@@ -278,28 +282,35 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         quat=out_q, roll=out_euler[:, 0], pitch=out_euler[:, 1], yaw=out_euler[:, 2],
         bias=out_x[:, 3:], bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a,
         dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
+        gyr_scale=_scale_of(st, cfg),
     )
 
 
+def _scale_of(st: np.ndarray, cfg: np.ndarray) -> Optional[np.ndarray]:
+    return st[_k.I_K:_k.I_K + 3].copy() if cfg[28] > 0.0 else None
+
+
 def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
-    """Forward filter with recorded predictions, then the RTS backward pass."""
+    """Forward filter with recorded predictions, then the RTS backward pass (over all the
+    filter's states, scale errors included)."""
     n = g.shape[0]
     cfg = cfg.copy()
     cfg[18] = 1.0  # record the predictions
-    xm = np.empty((n, 6))
-    Pm = np.empty((n, 21))
-    Fr = np.empty((n, 12))
-    xp = np.empty((n, 6))
-    Pp = np.empty((n, 21))
+    N, T, nf = _sm.record_shapes(cfg)
+    xm = np.empty((n, N))
+    Pm = np.empty((n, T))
+    Fr = np.empty((n, nf))
+    xp = np.empty((n, N))
+    Pp = np.empty((n, T))
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
         _sm.forward(st, cfg, g[s:e], a[s:e], h[s:e], xm[s:e], Pm[s:e], Fr[s:e], xp[s:e], Pp[s:e], status[s:e])
         if progress is not None:
             progress(e // 2, n)
-    xs = np.empty((n, 6))
-    pd = np.empty((n, 6))
-    Ps = np.empty((n if cov else 0, 6, 6))
+    xs = np.empty((n, N))
+    pd = np.empty((n, N))
+    Ps = np.empty((n if cov else 0, N, N))
     _sm.backward(xm, Pm, Fr, xp, Pp, status, xs, pd, Ps)
     del xm, Pm, Fr, xp, Pp
     euler = np.empty((n, 3))
@@ -310,9 +321,10 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     acc_ng = a - params.g0 * xs[:, :3]
     acc_ng[status != _k.STATUS_OK] = np.nan
     return Result(
-        quat=q, roll=euler[:, 0], pitch=euler[:, 1], yaw=euler[:, 2], bias=xs[:, 3:],
-        bias_std=np.sqrt(np.maximum(pd[:, 3:], 0.0)), acc_ng=acc_ng, dcm=xs[:, :3], status=status,
-        dt=h, cov=Ps if cov else None, params=params,
+        quat=q, roll=euler[:, 0], pitch=euler[:, 1], yaw=euler[:, 2], bias=xs[:, 3:6],
+        bias_std=np.sqrt(np.maximum(pd[:, 3:6], 0.0)), acc_ng=acc_ng, dcm=xs[:, :3], status=status,
+        dt=h, cov=Ps[:, :6, :6] if cov else None, params=params,
+        gyr_scale=xs[-1, 6:9].copy() if N == 9 else None,
     )
 
 
@@ -401,6 +413,12 @@ class DCMIMU:
     def bias(self) -> np.ndarray:
         """Gyroscope bias estimate, rad/s."""
         return self._st[3:6].copy()
+
+    @property
+    def gyr_scale(self) -> Optional[np.ndarray]:
+        """Scale-factor error estimate k per gyroscope axis (rate = (1 − k)·(g − b)); None
+        when ``gyr_scale_std`` is 0."""
+        return _scale_of(self._st, self._buf[_k.ST_LEN:])
 
     @property
     def bias_std(self) -> np.ndarray:

@@ -135,6 +135,15 @@ class Params:
         along. Without it the low-pass keeps the error of a wrong bias for τ seconds
         after the bias is learned, and the update misreads the delay. Matters after a
         cold start in motion with a large bias. Only with ``acc_lowpass_s`` > 0.
+    gyr_scale_std : float
+        Prior standard deviation of each gyroscope axis's scale-factor error (fraction:
+        0.01 = 1 %). Above 0 the filter has three more states k, the rate is taken as
+        ω̂ = (1 − k)·(g − b̂) per axis, and k is learnt from how the tilt corrections follow
+        the rate (with the coupled low-pass, through S_k = ∂m/∂k as for the bias). 0 = the
+        six-state filter (paper).
+    q_gyr_scale2 : float
+        Random walk of the scale errors, 1/s (1/s² per sample without
+        ``rate_independent``); 0 = constant scale errors.
     """
 
     g0: float = 9.8189
@@ -166,6 +175,8 @@ class Params:
     lowpass_bias_coupling: bool = True
     rest_gate_bias_max: float = math.radians(6.0)
     motion_bias_std: float = math.radians(0.3)
+    gyr_scale_std: float = 0.005
+    q_gyr_scale2: float = 0.0
 
     def __post_init__(self) -> None:
         x0 = tuple(float(v) for v in self.x0)
@@ -176,7 +187,8 @@ class Params:
             raise ValueError("Params.x0: the DCM vector (first three entries) must not be zero")
         positive = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
         non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
-                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std")
+                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std",
+                        "gyr_scale_std", "q_gyr_scale2")
         positive += ("rest_bias_r2", "rest_lowpass_s")
         for name in positive + non_negative:
             v = getattr(self, name)
@@ -199,7 +211,7 @@ class Params:
             p_dcm2_init=1.0**2, p_bias2_init=0.1**2, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
             yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
             prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
-            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0,
+            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0, gyr_scale_std=0.0,
         )
 
     @classmethod
@@ -255,4 +267,6 @@ class Params:
         cfg[25] = 1.0 if self.lowpass_bias_coupling else 0.0
         cfg[26] = self.rest_gate_bias_max
         cfg[27] = self.motion_bias_std ** 2
+        cfg[28] = self.gyr_scale_std ** 2
+        cfg[29] = self.q_gyr_scale2
         return cfg

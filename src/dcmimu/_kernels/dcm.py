@@ -35,6 +35,14 @@ State vector ``st`` (float64, length ``ST_LEN``)::
     [115:117] rest detection: low-passed squared deviations of gyroscope and accelerometer
     [117]   cache: the gain of that low-pass (time constant cfg[17] / 5)
     [120:129] S = d m / d b, how the carried low-pass m depends on the bias estimate (3x3, row-major)
+    [129:132] k, gyroscope scale errors (cfg[28] > 0): the rate is w = (1 - k) (g - b)
+    [132:177] the 9-state covariance of (c, b, k), upper triangle row by row (cfg[28] > 0; its
+            (c, b) block is kept in P above as well)
+    [177:186] S_k = d m / d k (3x3, row-major)
+    [186]   1 once the 9-state covariance has been built from P
+    [187:256] the latest prediction of the 9-state filter, written when cfg[18] = 1: x- (9),
+            upper triangle of P- (45), A (9), s (3) and u = g - b (3) of
+            F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]
 
 Configuration ``cfg`` (float64, length ``CFG_LEN``)::
 
@@ -68,6 +76,9 @@ Configuration ``cfg`` (float64, length ``CFG_LEN``)::
     [26] rest detection gate: the bias standard deviation used in the gate is capped at this
          (rad/s), 0 = no cap
     [27] variance added to the bias states when motion resumes after rest ((rad/s)^2), 0 = off
+    [28] initial variance of the gyroscope scale errors k (dimensionless); 0 = no scale states
+         (the 6-state filter)
+    [29] scale-error random walk: Q_kk = cfg[29] h (with [11] = 1) or cfg[29] h^2
 """
 
 from __future__ import annotations
@@ -79,9 +90,9 @@ from numba import njit
 
 from dcmimu._kernels import _ekf
 
-ST_LEN = 129
+ST_LEN = 256
 I_KDEV = 117
-CFG_LEN = 28
+CFG_LEN = 30
 
 I_C = 0
 I_B = 3
@@ -110,6 +121,12 @@ REC_LEN = 39
 I_AREF = 112
 I_DEV = 115
 I_SLP = 120
+I_K = 129
+I_P9 = 132
+I_SK = 177
+I_KON = 186
+I_REC9 = 187
+REC9_LEN = 69
 
 STATUS_OK = 0
 STATUS_PREDICT_ONLY = 1
@@ -155,6 +172,78 @@ def _store_cov(st, U):
     st[I_P + 28] = p44
     st[I_P + 29] = st[I_P + 34] = p45
     st[I_P + 35] = p55
+
+
+_ZERO45 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(**_NB)
+def _load_cov9(st):
+    """The upper triangle of the 9-state P (45 values, row by row) as a tuple."""
+    B = I_P9
+    return (st[B + 0], st[B + 1], st[B + 2], st[B + 3], st[B + 4], st[B + 5], st[B + 6], st[B + 7], st[B + 8], st[B + 9], st[B + 10], st[B + 11], st[B + 12], st[B + 13], st[B + 14], st[B + 15], st[B + 16], st[B + 17], st[B + 18], st[B + 19], st[B + 20], st[B + 21], st[B + 22], st[B + 23], st[B + 24], st[B + 25], st[B + 26], st[B + 27], st[B + 28], st[B + 29], st[B + 30], st[B + 31], st[B + 32], st[B + 33], st[B + 34], st[B + 35], st[B + 36], st[B + 37], st[B + 38], st[B + 39], st[B + 40], st[B + 41], st[B + 42], st[B + 43], st[B + 44])
+
+
+@njit(**_NB)
+def _store_cov9(st, U):
+    """Write U (45 values) to st[I_P9:] and its (c, b) block to the symmetric 6x6 P of st."""
+    n = 0
+    for i in range(9):
+        for j in range(i, 9):
+            st[I_P9 + n] = U[n]
+            if j < 6:
+                st[I_P + 6 * i + j] = U[n]
+                st[I_P + 6 * j + i] = U[n]
+            n += 1
+
+
+@njit(**_NB)
+def _init_cov9(st, p_scale2):
+    """Build the 9-state P from the 6x6 P of st; the scale errors uncorrelated, variance p_scale2."""
+    n = 0
+    for i in range(9):
+        for j in range(i, 9):
+            if j < 6:
+                st[I_P9 + n] = st[I_P + 6 * i + j]
+            else:
+                st[I_P9 + n] = p_scale2 if i == j else 0.0
+            n += 1
+    st[I_KON] = 1.0
+
+
+@njit(**_NB)
+def _add_bias_var9(P, q):
+    """P9 with q added to the three bias variances."""
+    return (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13], P[14], P[15], P[16], P[17], P[18], P[19], P[20], P[21], P[22], P[23], P[24] + q, P[25], P[26], P[27], P[28], P[29], P[30] + q, P[31], P[32], P[33], P[34], P[35] + q, P[36], P[37], P[38], P[39], P[40], P[41], P[42], P[43], P[44])
+
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _correct9(st, K, c0, c1, c2, y0, y1, y2):
+    """x += K y for the 9x3 gain K (row-major): returns the new c, updates b and k in st."""
+    for i in range(3):
+        st[3 + i] += K[9 + 3 * i] * y0 + K[10 + 3 * i] * y1 + K[11 + 3 * i] * y2
+        st[I_K + i] += K[18 + 3 * i] * y0 + K[19 + 3 * i] * y1 + K[20 + 3 * i] * y2
+    return (c0 + (K[0] * y0 + K[1] * y1 + K[2] * y2), c1 + (K[3] * y0 + K[4] * y1 + K[5] * y2),
+            c2 + (K[6] * y0 + K[7] * y1 + K[8] * y2))
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _turn_sensitivity_k(st, A, n0, n1, n2, u0, u1, u2):
+    """S_k- = A S_k - [n]x diag(u) for the low-pass sensitivity S_k = d m / d k (n = h g0 c_mid)."""
+    S = I_SK
+    s00, s01, s02 = st[S], st[S + 1], st[S + 2]
+    s10, s11, s12 = st[S + 3], st[S + 4], st[S + 5]
+    s20, s21, s22 = st[S + 6], st[S + 7], st[S + 8]
+    st[S + 0] = A[0] * s00 + A[1] * s10 + A[2] * s20
+    st[S + 1] = A[0] * s01 + A[1] * s11 + A[2] * s21 + n2 * u1
+    st[S + 2] = A[0] * s02 + A[1] * s12 + A[2] * s22 - n1 * u2
+    st[S + 3] = A[3] * s00 + A[4] * s10 + A[5] * s20 - n2 * u0
+    st[S + 4] = A[3] * s01 + A[4] * s11 + A[5] * s21
+    st[S + 5] = A[3] * s02 + A[4] * s12 + A[5] * s22 + n0 * u2
+    st[S + 6] = A[6] * s00 + A[7] * s10 + A[8] * s20 + n1 * u0
+    st[S + 7] = A[6] * s01 + A[7] * s11 + A[8] * s21 - n0 * u1
+    st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
 
 
 @njit(**_NB)
@@ -255,6 +344,28 @@ def _record(st, c0, c1, c2, P, A, s0, s1, s2):
     st[I_REC + 38] = s2
 
 
+@njit(**_NB)
+def _record9(st, c0, c1, c2, P9, A, s0, s1, s2, u0, u1, u2):
+    """Keep the prediction of this step of the 9-state filter in st[I_REC9:] for the smoother."""
+    R = I_REC9
+    st[R] = c0
+    st[R + 1] = c1
+    st[R + 2] = c2
+    for i in range(3):
+        st[R + 3 + i] = st[I_B + i]
+        st[R + 6 + i] = st[I_K + i]
+    for i in range(45):
+        st[R + 9 + i] = P9[i]
+    for i in range(9):
+        st[R + 54 + i] = A[i]
+    st[R + 63] = s0
+    st[R + 64] = s1
+    st[R + 65] = s2
+    st[R + 66] = u0
+    st[R + 67] = u1
+    st[R + 68] = u2
+
+
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2):
     """Update for z/g0 = c + v (H = [I 0]): returns the new c and P (bias updated in st)."""
@@ -295,9 +406,9 @@ def _turn_sensitivity(st, A, n0, n1, n2):
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _coupling(st, g0):
-    """G = -S / g0, the bias block of H for the coupled low-pass (9 values, row-major)."""
-    S = I_SLP
+def _coupling(st, g0, S):
+    """G = -S / g0 for the sensitivity S in st[S:S + 9]: the bias (S = I_SLP) or scale (I_SK)
+    block of H for the coupled low-pass (9 values, row-major)."""
     f = -1.0 / g0
     return (f * st[S], f * st[S + 1], f * st[S + 2], f * st[S + 3], f * st[S + 4], f * st[S + 5],
             f * st[S + 6], f * st[S + 7], f * st[S + 8])
@@ -334,6 +445,9 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
                         st[I_P + 6 * i + j] = 0.0
                         st[I_P + 6 * j + i] = 0.0
                     st[I_P + 7 * i] = cfg[24]
+                    if st[I_KON] != 0.0:
+                        for j in range(i, 9):
+                            st[I_P9 + i * 9 - i * (i - 1) // 2 + (j - i)] = cfg[24] if j == i else 0.0
     if st[I_LPINIT] == 0.0 and acc_ok:
         st[I_M] = st[I_ALP] = ax
         st[I_M + 1] = st[I_ALP + 1] = ay
@@ -350,33 +464,48 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     g0 = cfg[0]
     density = cfg[11] != 0.0
     coupled = cfg[25] != 0.0 and cfg[12] > 0.0  # the low-pass coupled to the bias estimate
+    scaled = cfg[28] > 0.0  # gyroscope scale-error states: the 9-state filter
+    if scaled and st[I_KON] == 0.0:
+        _init_cov9(st, cfg[28])
     P = _load_cov(st)
+    P9 = _load_cov9(st) if scaled else _ZERO45
 
     # previous a-posteriori c (kept for the published yaw) and bias-corrected rate
     pc0 = st[0]
     pc1 = st[1]
     pc2 = st[2]
-    w0 = gx - st[3]
-    w1 = gy - st[4]
-    w2 = gz - st[5]
+    u0 = gx - st[3]
+    u1 = gy - st[4]
+    u2 = gz - st[5]
+    if scaled:
+        w0 = (1.0 - st[I_K]) * u0
+        w1 = (1.0 - st[I_K + 1]) * u1
+        w2 = (1.0 - st[I_K + 2]) * u2
+    else:
+        w0 = u0
+        w1 = u1
+        w2 = u2
     qw = cfg[1] + cfg[19] * (w0 * w0 + w1 * w1 + w2 * w2)
     if density:
         qd = h * qw + cfg[6]
         qb = h * cfg[2] + cfg[6]
+        qk = h * cfg[29]
     else:
         qd = h * h * qw + cfg[6]
         qb = h * h * cfg[2] + cfg[6]
+        qk = h * h * cfg[29]
 
     # ---- prediction: c- = c + h (c x w) (paper) or c- = exp(-[w]x h) c;  P- = F P F^T + Q(h)
     if cfg[10] == 0.0:
         c0 = pc0 + h * (pc1 * w2 - pc2 * w1)
         c1 = pc1 + h * (pc2 * w0 - pc0 * w2)
         c2 = pc2 + h * (pc0 * w1 - pc1 * w0)
-        P = _ekf.predict_cov(P, pc0, pc1, pc2, w0, w1, w2, h, qd, qb)
         A = (1.0, h * w2, -h * w1, -h * w2, 1.0, h * w0, h * w1, -h * w0, 1.0)
         s0 = h * pc0
         s1 = h * pc1
         s2 = h * pc2
+        if not scaled:
+            P = _ekf.predict_cov(P, pc0, pc1, pc2, w0, w1, w2, h, qd, qb)
     else:
         A = rotation(w0, w1, w2, h)
         c0 = A[0] * pc0 + A[1] * pc1 + A[2] * pc2
@@ -386,11 +515,18 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         s0 = 0.5 * h * (pc0 + c0)
         s1 = 0.5 * h * (pc1 + c1)
         s2 = 0.5 * h * (pc2 + c2)
-        P = _ekf.predict_cov_rot(P, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
-                                 s0, s1, s2, qd, qb)
+        if not scaled:
+            P = _ekf.predict_cov_rot(P, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
+                                     s0, s1, s2, qd, qb)
+    if scaled:
+        P9 = _ekf.predict_cov9(P9, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
+                               s0, s1, s2, u0, u1, u2, qd, qb, qk)
 
     if cfg[18] != 0.0:
-        _record(st, c0, c1, c2, P, A, s0, s1, s2)
+        if scaled:
+            _record9(st, c0, c1, c2, P9, A, s0, s1, s2, u0, u1, u2)
+        else:
+            _record(st, c0, c1, c2, P, A, s0, s1, s2)
 
     # ---- rest detection: gyroscope and accelerometer close to their recent means for long enough
     at_rest = False
@@ -443,8 +579,11 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         # motion resumes: the zero-rate update measured the bias at zero rate, and the bias seen
         # in motion differs from it by rate-dependent gyro errors (variance cfg[27])
         q = cfg[27]
-        P = (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13], P[14],
-             P[15] + q, P[16], P[17], P[18] + q, P[19], P[20] + q)
+        if scaled:
+            P9 = _add_bias_var9(P9, q)
+        else:
+            P = (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13],
+                 P[14], P[15] + q, P[16], P[17], P[18] + q, P[19], P[20] + q)
     st[I_REST] = 1.0 if at_rest else 0.0
 
     # ---- measurement: the accelerometer sample, or its low-pass carried along by the gyroscope
@@ -457,6 +596,8 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         m2 = A[6] * st[I_M] + A[7] * st[I_M + 1] + A[8] * st[I_M + 2]
         if coupled:
             _turn_sensitivity(st, A, g0 * s0, g0 * s1, g0 * s2)
+            if scaled:
+                _turn_sensitivity_k(st, A, g0 * s0, g0 * s1, g0 * s2, u0, u1, u2)
         if acc_ok:
             # exponential average, normalised by the weight of the data seen so far (so that
             # the first sample does not linger), and R scaled by that weight below
@@ -469,6 +610,9 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
             if coupled:
                 for i in range(9):
                     st[I_SLP + i] *= 1.0 - k
+                if scaled:
+                    for i in range(9):
+                        st[I_SK + i] *= 1.0 - k
         st[I_M] = m0
         st[I_M + 1] = m1
         st[I_M + 2] = m2
@@ -484,6 +628,9 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     b0 = st[3]
     b1 = st[4]
     b2 = st[5]
+    k0 = st[I_K]
+    k1 = st[I_K + 1]
+    k2 = st[I_K + 2]
     if acc_ok:
         e0 = ax - g0 * c0
         e1 = ay - g0 * c1
@@ -502,8 +649,22 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         y0 = m0 / g0 - c0
         y1 = m1 / g0 - c1
         y2 = m2 / g0 - c2
-        if coupled and not (at_rest and cfg[23] > 0.0):
-            g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0)
+        if scaled:
+            g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
+            h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
+            if coupled and not (at_rest and cfg[23] > 0.0):
+                g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
+                h00, h01, h02, h10, h11, h12, h20, h21, h22 = _coupling(st, g0, I_SK)
+            M9 = _ekf.cross9(P9, g00, g01, g02, g10, g11, g12, g20, g21, g22,
+                             h00, h01, h02, h10, h11, h12, h20, h21, h22)
+            E = _ekf.innov9(M9, g00, g01, g02, g10, g11, g12, g20, g21, g22,
+                            h00, h01, h02, h10, h11, h12, h20, h21, h22)
+            i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
+            K9 = _ekf.gain9(M9, i00, i01, i02, i11, i12, i22)
+            c0, c1, c2 = _correct9(st, K9, c0, c1, c2, y0, y1, y2)
+            P9 = _ekf.update_cov9(P9, K9, M9)
+        elif coupled and not (at_rest and cfg[23] > 0.0):
+            g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
             M = _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22)
             E = _ekf.innov_lp(M, g00, g01, g02, g10, g11, g12, g20, g21, g22)
             i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
@@ -520,10 +681,18 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         y0 = st[I_GLP] - st[3]
         y1 = st[I_GLP + 1] - st[4]
         y2 = st[I_GLP + 2] - st[5]
-        i00, i01, i02, i11, i12, i22 = _inv3(P[15] + rb, P[16], P[17], P[18] + rb, P[19], P[20] + rb)
-        K = _ekf.gain_bias(P, i00, i01, i02, i11, i12, i22)
-        c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
-        P = _ekf.update_cov_bias(P, K)
+        if scaled:
+            # the bias block of P9: (3,3) (3,4) (3,5) (4,4) (4,5) (5,5) at 24 25 26 30 31 35
+            i00, i01, i02, i11, i12, i22 = _inv3(P9[24] + rb, P9[25], P9[26], P9[30] + rb, P9[31],
+                                                 P9[35] + rb)
+            K9 = _ekf.gain_bias9(P9, i00, i01, i02, i11, i12, i22)
+            c0, c1, c2 = _correct9(st, K9, c0, c1, c2, y0, y1, y2)
+            P9 = _ekf.update_cov_bias9(P9, K9)
+        else:
+            i00, i01, i02, i11, i12, i22 = _inv3(P[15] + rb, P[16], P[17], P[18] + rb, P[19], P[20] + rb)
+            K = _ekf.gain_bias(P, i00, i01, i02, i11, i12, i22)
+            c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
+            P = _ekf.update_cov_bias(P, K)
 
     if coupled:
         # the low-pass was turned with the old bias estimate: move it as if turned with the new one
@@ -532,6 +701,12 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         d2 = st[5] - b2
         for i in range(3):
             st[I_M + i] += st[I_SLP + 3 * i] * d0 + st[I_SLP + 3 * i + 1] * d1 + st[I_SLP + 3 * i + 2] * d2
+        if scaled:
+            d0 = st[I_K] - k0
+            d1 = st[I_K + 1] - k1
+            d2 = st[I_K + 2] - k2
+            for i in range(3):
+                st[I_M + i] += st[I_SK + 3 * i] * d0 + st[I_SK + 3 * i + 1] * d1 + st[I_SK + 3 * i + 2] * d2
 
     # ---- projection onto |c| = 1:  J = blockdiag((I - u u^T) / L, I), u = c / L
     L = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
@@ -541,7 +716,10 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     st[0] = u0
     st[1] = u1
     st[2] = u2
-    _store_cov(st, _ekf.project_cov(P, u0, u1, u2, L))
+    if scaled:
+        _store_cov9(st, _ekf.project_cov9(P9, u0, u1, u2, L))
+    else:
+        _store_cov(st, _ekf.project_cov(P, u0, u1, u2, L))
 
     if status == STATUS_OK:
         st[I_ACC] = ax - g0 * u0
@@ -555,6 +733,10 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     v0 = gx - st[3]
     v1 = gy - st[4]
     v2 = gz - st[5]
+    if scaled:
+        v0 *= 1.0 - st[I_K]
+        v1 *= 1.0 - st[I_K + 1]
+        v2 *= 1.0 - st[I_K + 2]
     if cfg[8] == 0.0:
         # published: rebuild two rows of R from the previous yaw and the previous c
         cy = st[I_CY]

@@ -1,7 +1,8 @@
 """Fixed-interval Rauch–Tung–Striebel smoother over the DCM-IMU EKF (numba).
 
 The forward pass is :func:`dcm.step` itself, asked to record each prediction (x⁻, P⁻ and the
-Jacobian F = [[A, −[s]×], [0, I]]). The backward pass is the standard RTS recursion
+Jacobian F = [[A, −[s]×], [0, I]], or with the scale-error states
+F = [[A, −[s]×, −[s]× diag(u)], [0, I, 0], [0, 0, I]]). The backward pass is the standard RTS recursion
 
     C_k   = P⁺_k F_{k+1}ᵀ (P⁻_{k+1})⁻¹
     xˢ_k  = x⁺_k + C_k (xˢ_{k+1} − x⁻_{k+1})
@@ -10,7 +11,7 @@ Jacobian F = [[A, −[s]×], [0, I]]). The backward pass is the standard RTS rec
 after which c is normalised again. Yaw is then integrated forward once more from the
 smoothed bias, with the first row of R turned exactly and re-orthogonalised against the
 smoothed c (the "row" method), because the published yaw has no state to smooth.
-Memory: 66 float64 per sample for the forward records.
+Memory: 66 float64 per sample for the forward records (147 with the scale-error states).
 """
 
 from __future__ import annotations
@@ -29,45 +30,65 @@ STATUS_SKIPPED = _k.STATUS_SKIPPED
 
 @njit(**_NB)
 def _full(tri, M):
-    """Expand a 21-value upper triangle into the symmetric 6x6 M."""
+    """Expand an upper triangle (row by row) into the symmetric M."""
     n = 0
-    for i in range(6):
-        for j in range(i, 6):
+    N = M.shape[0]
+    for i in range(N):
+        for j in range(i, N):
             M[i, j] = tri[n]
             M[j, i] = tri[n]
             n += 1
 
 
+def record_shapes(cfg) -> tuple[int, int, int]:
+    """(states N, covariance triangle N(N+1)/2, F record length) of the filter that cfg runs."""
+    return (9, 45, 15) if cfg[28] > 0.0 else (6, 21, 12)
+
+
 @njit(**_NB)
 def forward(st, cfg, gyr, acc, dt, xm, Pm, Fr, xp, Pp, status):
-    """Run the filter and keep x⁻ (N,6), P⁻ (N,21), F records (N,12), x⁺ (N,6), P⁺ (N,21)."""
+    """Run the filter and keep x⁻ (n,N), P⁻ (n,T), F records (n,12 or 15), x⁺ (n,N), P⁺ (n,T).
+
+    N = 6 states (T = 21), or 9 with the scale-error states (T = 45); see record_shapes.
+    """
     n = gyr.shape[0]
-    R = _k.I_REC
+    N = xm.shape[1]
+    T = Pm.shape[1]
+    R = _k.I_REC if N == 6 else _k.I_REC9
     for k in range(n):
         status[k] = _k.step(st, cfg, gyr[k, 0], gyr[k, 1], gyr[k, 2], acc[k, 0], acc[k, 1], acc[k, 2], dt[k])
-        for i in range(6):
+        for i in range(N):
             xm[k, i] = st[R + i]
+        for i in range(3):
             xp[k, i] = st[i]
-        for i in range(21):
-            Pm[k, i] = st[R + 6 + i]
-        for i in range(12):
-            Fr[k, i] = st[R + 27 + i]
-        U = _k._load_cov(st)
-        for i in range(21):
-            Pp[k, i] = U[i]
+            xp[k, 3 + i] = st[3 + i]
+        for i in range(T):
+            Pm[k, i] = st[R + N + i]
+        for i in range(Fr.shape[1]):
+            Fr[k, i] = st[R + N + T + i]
+        if N == 6:
+            U = _k._load_cov(st)
+            for i in range(21):
+                Pp[k, i] = U[i]
+        else:
+            for i in range(3):
+                xp[k, 6 + i] = st[_k.I_K + i]
+            for i in range(45):
+                Pp[k, i] = st[_k.I_P9 + i]
 
 
 @njit(**_NB)
 def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
-    """RTS recursion; writes xˢ (N,6), the diagonal of Pˢ (N,6) and, if Ps_out has N rows, Pˢ."""
+    """RTS recursion; writes xˢ (n,N), the diagonal of Pˢ (n,N) and, if Ps_out has n rows, Pˢ."""
     n = xm.shape[0]
+    N = xm.shape[1]
     want = Ps_out.shape[0] > 0
-    Ps = np.empty((6, 6))
-    Pk = np.empty((6, 6))
-    Pn = np.empty((6, 6))
-    F = np.eye(6)
+    Ps = np.empty((N, N))
+    Pk = np.empty((N, N))
+    Pn = np.empty((N, N))
+    F = np.eye(N)
     _full(Pp[n - 1], Ps)
-    for i in range(6):
+    for i in range(N):
         xs[n - 1, i] = xp[n - 1, i]
         Ps_diag[n - 1, i] = Ps[i, i]
     if want:
@@ -75,7 +96,7 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
     for k in range(n - 2, -1, -1):
         if status[k + 1] == STATUS_SKIPPED:
             # step k+1 changed nothing: its smoothed state is that of k
-            for i in range(6):
+            for i in range(N):
                 xs[k, i] = xs[k + 1, i]
                 Ps_diag[k, i] = Ps[i, i]
             if want:
@@ -90,7 +111,7 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
         s0 = f[9]
         s1 = f[10]
         s2 = f[11]
-        # F[0:3, 3:6] = -[s]x
+        # F[0:3, 3:6] = B = -[s]x
         F[0, 3] = 0.0
         F[0, 4] = s2
         F[0, 5] = -s1
@@ -100,6 +121,10 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
         F[2, 3] = s1
         F[2, 4] = -s0
         F[2, 5] = 0.0
+        if N == 9:  # F[0:3, 6:9] = B diag(u)
+            for i in range(3):
+                for j in range(3):
+                    F[i, 6 + j] = F[i, 3 + j] * f[12 + j]
         # C = Pk F^T Pn^-1  <=>  C^T = Pn^-1 (F Pk)
         C = np.linalg.solve(Pn, F @ Pk).T
         d = xs[k + 1] - xm[k + 1]
@@ -109,7 +134,7 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
             x[i] /= L
         Ps = Pk + C @ (Ps - Pn) @ C.T
         Ps = 0.5 * (Ps + Ps.T)
-        for i in range(6):
+        for i in range(N):
             xs[k, i] = x[i]
             Ps_diag[k, i] = Ps[i, i]
         if want:
@@ -139,6 +164,10 @@ def yaw_pass(xs, gyr, dt, status, out_euler, out_q):
             v0 = gyr[k, 0] - xs[k, 3]
             v1 = gyr[k, 1] - xs[k, 4]
             v2 = gyr[k, 2] - xs[k, 5]
+            if xs.shape[1] == 9:
+                v0 *= 1.0 - xs[k, 6]
+                v1 *= 1.0 - xs[k, 7]
+                v2 *= 1.0 - xs[k, 8]
             R11, R21 = _k._advance_row(st, _k.rotation(v0, v1, v2, h), v0, v1, v2, h, True)
             nr = math.sqrt(R11 * R11 + R21 * R21)
             if nr > 0.0:
