@@ -447,3 +447,144 @@ def test_bias_variance_rises_when_motion_resumes():
     b0 = np.diag(g.cov)[3:].copy()
     g.update(still + np.radians([40.0, 0.0, 0.0]), acc + [0.0, 2.0, 0.0], 0.01)
     assert np.all(np.diag(g.cov)[3:] - b0 < 0.1 * p.motion_bias_std**2)
+
+
+# ---- gyroscope scale-error states (Params.gyr_scale_std > 0: x = (c, b, k), rate (1 - k)(g - b))
+
+def _tri9(P):
+    return tuple(P[i, j] for i in range(9) for j in range(i, 9))
+
+
+def _full9(tri):
+    M = np.zeros((9, 9))
+    M[np.triu_indices(9)] = tri
+    return M + np.triu(M, 1).T
+
+
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+def test_nine_state_algebra_matches_matrix_form():
+    """The generated 9-state prediction, updates and projection against plain numpy."""
+    from dcmimu._kernels import _ekf
+    rng = np.random.default_rng(11)
+    X = rng.normal(size=(9, 9))
+    P = X @ X.T + 0.1 * np.eye(9)
+    tri = _tri9(P)
+    A = rng.normal(size=(3, 3))
+    s, u = rng.normal(size=3), rng.normal(size=3)
+    qd, qb, qk = 0.3, 0.02, 0.001
+    F = np.eye(9)
+    F[:3, :3] = A
+    F[:3, 3:6] = -_skew(s)
+    F[:3, 6:] = -_skew(s) @ np.diag(u)
+    expect = F @ P @ F.T + np.diag([qd] * 3 + [qb] * 3 + [qk] * 3)
+    got = _ekf.predict_cov9(tri, *A.ravel(), *s, *u, qd, qb, qk)
+    assert np.allclose(_full9(got), expect, atol=1e-12 * np.abs(expect).max())
+    # accelerometer update with H = [I G Gk]
+    G, Gk, r = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), 0.4
+    H = np.hstack([np.eye(3), G, Gk])
+    M = _ekf.cross9(tri, *G.ravel(), *Gk.ravel())
+    assert np.allclose(np.reshape(M, (9, 3)), P @ H.T, atol=1e-12)
+    S = H @ P @ H.T + r * np.eye(3)
+    E = _ekf.innov9(M, *G.ravel(), *Gk.ravel())
+    assert np.allclose(np.array(E) + r * np.array([1, 0, 0, 1, 0, 1]), S[np.triu_indices(3)], atol=1e-10)
+    Si = np.linalg.inv(S)
+    K = _ekf.gain9(M, *Si[np.triu_indices(3)])
+    Km = P @ H.T @ Si
+    assert np.allclose(np.reshape(K, (9, 3)), Km, atol=1e-12)
+    assert np.allclose(_full9(_ekf.update_cov9(tri, K, M)), (np.eye(9) - Km @ H) @ P, atol=1e-10)
+    # zero-rate update of the bias, H = [0 I 0]
+    Hb = np.hstack([np.zeros((3, 3)), np.eye(3), np.zeros((3, 3))])
+    Sb = np.linalg.inv(Hb @ P @ Hb.T + r * np.eye(3))
+    Kb = _ekf.gain_bias9(tri, *Sb[np.triu_indices(3)])
+    Kbm = P @ Hb.T @ Sb
+    assert np.allclose(np.reshape(Kb, (9, 3)), Kbm, atol=1e-12)
+    assert np.allclose(_full9(_ekf.update_cov_bias9(tri, Kb)), (np.eye(9) - Kbm @ Hb) @ P, atol=1e-10)
+    # projection onto |c| = 1
+    c = rng.normal(size=3)
+    L = np.linalg.norm(c)
+    uu = c / L
+    J = np.eye(9)
+    J[:3, :3] = (np.eye(3) - np.outer(uu, uu)) / L
+    assert np.allclose(_full9(_ekf.project_cov9(tri, *uu, L)), J @ P @ J.T, atol=1e-12)
+
+
+def test_scale_jacobian_matches_finite_differences():
+    """One predict-only step of the 9-state filter: P- = J F P F^T J^T with F from finite
+    differences of the exact step c- = exp(-[w]x h) c, w = (1 - k)(g - b)."""
+    from dcmimu._kernels import dcm as K
+    rng = np.random.default_rng(12)
+    c = rng.normal(size=3)
+    c /= np.linalg.norm(c)
+    b = rng.normal(scale=0.05, size=3)
+    k = rng.normal(scale=0.01, size=3)
+    g = rng.normal(size=3) * 3.0
+    h = 0.005
+
+    def f(x):
+        v = (1.0 - x[6:]) * (g - x[3:6])
+        return np.concatenate([np.reshape(K.rotation(*v, h), (3, 3)) @ x[:3], x[3:]])
+
+    x = np.concatenate([c, b, k])
+    eps = 1e-6
+    Fd = np.column_stack([(f(x + eps * e) - f(x - eps * e)) / (2 * eps) for e in np.eye(9)])
+    X = rng.normal(size=(9, 9))
+    P0 = X @ X.T * 1e-3
+    p = Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, acc_lowpass_s=0.0, rest_gyr_thresh=0.0)
+    filt = DCMIMU(p, init="params")
+    raw = filt.get_state().raw.copy()
+    raw[:6] = x[:6]
+    raw[K.I_K:K.I_K + 3] = k
+    raw[K.I_P9:K.I_P9 + 45] = _tri9(P0)
+    raw[K.I_KON] = 1.0
+    filt.set_state(dcmimu.FilterState(x=x[:6], P=P0[:6, :6], yaw=0.0, raw=raw))
+    filt.update(g, np.full(3, np.nan), h)
+    cc = f(x)[:3]
+    J = np.eye(9)
+    J[:3, :3] -= np.outer(cc, cc)
+    expect = J @ (Fd @ P0 @ Fd.T) @ J.T
+    got = _full9(filt.get_state().raw[K.I_P9:K.I_P9 + 45])
+    # the bias and scale blocks of F are first order in h about the middle of the step
+    assert np.allclose(got, expect, rtol=1e-3, atol=1e-3 * np.abs(expect).max())
+    assert np.allclose(filt.cov, got[:6, :6], atol=1e-15)  # the (c, b) block is mirrored
+    assert np.allclose(filt.dcm, cc, atol=1e-12)
+
+
+def test_tiny_scale_prior_reproduces_the_six_state_filter():
+    """With a negligible prior the scale states stay at 0 and the 9-state algebra gives the
+    six-state filter's results (an independent path through the kernel)."""
+    gyr, acc, dt, _ = synthetic_motion(n=4000, seed=8, bias=(0.02, -0.01, 0.03))
+    six = estimate(gyr, acc, dt=dt, params=Params(gyr_scale_std=0.0), cov=True)
+    nine = estimate(gyr, acc, dt=dt, params=Params(gyr_scale_std=1e-9), cov=True)
+    assert six.gyr_scale is None and np.abs(nine.gyr_scale).max() < 1e-12
+    assert np.abs(nine.dcm - six.dcm).max() < 1e-9 and np.abs(nine.bias - six.bias).max() < 1e-9
+    assert np.abs(nine.cov - six.cov).max() < 1e-9 * np.abs(six.cov).max()
+
+
+def test_scale_errors_are_learnt_in_motion():
+    """A gyroscope that reads +1.5 / -1 / +1.2 % off: the scale states learn it and the tilt
+    error falls well below the six-state filter's; the 9-state P stays symmetric PSD."""
+    from dcmimu._kernels import dcm as K
+    scale = np.array([0.015, -0.010, 0.012])
+    g0, a, dt, cs = synthetic_motion(n=24000, seed=2, noise_gyr=0.0)
+    rng = np.random.default_rng(2)
+    gyr = g0 * (1.0 + scale) + np.array([0.01, -0.02, 0.015]) + 0.002 * rng.standard_normal(g0.shape)
+    p = Params(gyr_scale_std=0.02)
+    f = DCMIMU(p)
+    err = np.empty(len(dt))
+    for i in range(len(dt)):
+        f.update(gyr[i], a[i], dt[i])
+        err[i] = np.arccos(min(1.0, abs(f.dcm @ cs[i])))
+        if i % 4000 == 3999:
+            P9 = _full9(f.get_state().raw[K.I_P9:K.I_P9 + 45])
+            assert np.linalg.eigvalsh(P9).min() > -1e-15
+    k = f.gyr_scale
+    assert np.all(np.abs(k - scale) < 0.3 * np.abs(scale)), k
+    six = estimate(gyr, a, dt=dt, params=Params(gyr_scale_std=0.0))
+    e6 = np.arccos(np.minimum(1.0, np.abs(np.sum(six.dcm * cs, axis=1))))
+    late = slice(len(dt) // 2, None)
+    assert np.sqrt(np.mean(err[late] ** 2)) < 0.5 * np.sqrt(np.mean(e6[late] ** 2))
+    batch = estimate(gyr, a, dt=dt, params=p)
+    assert np.array_equal(batch.gyr_scale, k)  # streaming = batch
