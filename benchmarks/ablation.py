@@ -42,6 +42,9 @@ def main() -> None:
     rows = [
         ("Params() (recommended default)", D, 1),
         ("  first-order prediction (paper)", D.replace(prediction="first_order"), 1),
+        ("  no scale-error states (gyr_scale_std = 0)", D.replace(gyr_scale_std=0.0), 1),
+        ("  scale prior 1 % (gyr_scale_std = 0.01)", D.replace(gyr_scale_std=0.01), 1),
+        ("  scale prior 0.3 % (gyr_scale_std = 0.003)", D.replace(gyr_scale_std=0.003), 1),
         ("  low-pass not coupled to the bias", D.replace(lowpass_bias_coupling=False), 1),
         ("  bias prior 5.7 deg/s (paper's 0.1 rad/s)", D.replace(p_bias2_init=0.1**2), 1),
         ("  neither (coupling off, prior 5.7 deg/s)", D.replace(lowpass_bias_coupling=False, p_bias2_init=0.1**2), 1),

@@ -187,14 +187,51 @@ def _load_cov9(st):
 @njit(**_NB)
 def _store_cov9(st, U):
     """Write U (45 values) to st[I_P9:] and its (c, b) block to the symmetric 6x6 P of st."""
-    n = 0
-    for i in range(9):
-        for j in range(i, 9):
-            st[I_P9 + n] = U[n]
-            if j < 6:
-                st[I_P + 6 * i + j] = U[n]
-                st[I_P + 6 * j + i] = U[n]
-            n += 1
+    st[I_P9 + 0] = st[I_P + 0] = U[0]
+    st[I_P9 + 1] = st[I_P + 1] = st[I_P + 6] = U[1]
+    st[I_P9 + 2] = st[I_P + 2] = st[I_P + 12] = U[2]
+    st[I_P9 + 3] = st[I_P + 3] = st[I_P + 18] = U[3]
+    st[I_P9 + 4] = st[I_P + 4] = st[I_P + 24] = U[4]
+    st[I_P9 + 5] = st[I_P + 5] = st[I_P + 30] = U[5]
+    st[I_P9 + 6] = U[6]
+    st[I_P9 + 7] = U[7]
+    st[I_P9 + 8] = U[8]
+    st[I_P9 + 9] = st[I_P + 7] = U[9]
+    st[I_P9 + 10] = st[I_P + 8] = st[I_P + 13] = U[10]
+    st[I_P9 + 11] = st[I_P + 9] = st[I_P + 19] = U[11]
+    st[I_P9 + 12] = st[I_P + 10] = st[I_P + 25] = U[12]
+    st[I_P9 + 13] = st[I_P + 11] = st[I_P + 31] = U[13]
+    st[I_P9 + 14] = U[14]
+    st[I_P9 + 15] = U[15]
+    st[I_P9 + 16] = U[16]
+    st[I_P9 + 17] = st[I_P + 14] = U[17]
+    st[I_P9 + 18] = st[I_P + 15] = st[I_P + 20] = U[18]
+    st[I_P9 + 19] = st[I_P + 16] = st[I_P + 26] = U[19]
+    st[I_P9 + 20] = st[I_P + 17] = st[I_P + 32] = U[20]
+    st[I_P9 + 21] = U[21]
+    st[I_P9 + 22] = U[22]
+    st[I_P9 + 23] = U[23]
+    st[I_P9 + 24] = st[I_P + 21] = U[24]
+    st[I_P9 + 25] = st[I_P + 22] = st[I_P + 27] = U[25]
+    st[I_P9 + 26] = st[I_P + 23] = st[I_P + 33] = U[26]
+    st[I_P9 + 27] = U[27]
+    st[I_P9 + 28] = U[28]
+    st[I_P9 + 29] = U[29]
+    st[I_P9 + 30] = st[I_P + 28] = U[30]
+    st[I_P9 + 31] = st[I_P + 29] = st[I_P + 34] = U[31]
+    st[I_P9 + 32] = U[32]
+    st[I_P9 + 33] = U[33]
+    st[I_P9 + 34] = U[34]
+    st[I_P9 + 35] = st[I_P + 35] = U[35]
+    st[I_P9 + 36] = U[36]
+    st[I_P9 + 37] = U[37]
+    st[I_P9 + 38] = U[38]
+    st[I_P9 + 39] = U[39]
+    st[I_P9 + 40] = U[40]
+    st[I_P9 + 41] = U[41]
+    st[I_P9 + 42] = U[42]
+    st[I_P9 + 43] = U[43]
+    st[I_P9 + 44] = U[44]
 
 
 @njit(**_NB)
@@ -221,9 +258,12 @@ def _add_bias_var9(P, q):
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _correct9(st, K, c0, c1, c2, y0, y1, y2):
     """x += K y for the 9x3 gain K (row-major): returns the new c, updates b and k in st."""
-    for i in range(3):
-        st[3 + i] += K[9 + 3 * i] * y0 + K[10 + 3 * i] * y1 + K[11 + 3 * i] * y2
-        st[I_K + i] += K[18 + 3 * i] * y0 + K[19 + 3 * i] * y1 + K[20 + 3 * i] * y2
+    st[3] += K[9] * y0 + K[10] * y1 + K[11] * y2
+    st[4] += K[12] * y0 + K[13] * y1 + K[14] * y2
+    st[5] += K[15] * y0 + K[16] * y1 + K[17] * y2
+    st[I_K] += K[18] * y0 + K[19] * y1 + K[20] * y2
+    st[I_K + 1] += K[21] * y0 + K[22] * y1 + K[23] * y2
+    st[I_K + 2] += K[24] * y0 + K[25] * y1 + K[26] * y2
     return (c0 + (K[0] * y0 + K[1] * y1 + K[2] * y2), c1 + (K[3] * y0 + K[4] * y1 + K[5] * y2),
             c2 + (K[6] * y0 + K[7] * y1 + K[8] * y2))
 
