@@ -2,6 +2,8 @@
 
 The symmetric covariance P is passed as its upper triangle, row by row:
 p00, p01, p02, p03, p04, p05, p11, p12, p13, p14, p15, p22, p23, p24, p25, p33, p34, p35, p44, p45, p55.
+The functions ending in 9 are those of the nine-state filter (c, b, k): P is its 45-value
+upper triangle, p00 ... p88 row by row, and K, M are 9x3.
 """
 
 from numba import njit
