@@ -69,6 +69,9 @@ def test_demo_prints_errors_and_writes_plot(runner, tmp_path):
     incl = float(line.split()[1])
     assert 0.0 < incl < 2.0  # a working filter on slow rotations; a broken one is far off
     assert png.stat().st_size > 10_000
+    scale = [ln for ln in r.output.splitlines() if "scale-factor error" in ln][0]
+    k = [float(v) for v in scale.split(":")[1].split(",")]
+    assert len(k) == 3 and max(abs(v) for v in k) < 1.0  # percent; a 55 s excerpt learns little
 
 
 def test_run_on_hdf5_reports_error_against_reference(runner, tmp_path):

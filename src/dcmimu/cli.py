@@ -199,6 +199,9 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, 
             e = fr.errors
             click.echo(f"error vs reference over the movement phase: inclination {e.inclination:.2f} deg, "
                        f"heading {e.heading:.2f} deg (RMSE)", err=True)
+        if res.gyr_scale is not None:
+            click.echo("gyro scale-factor error estimate [%, + = reads high]: "
+                       + ", ".join(f"{100 * v:+.2f}" for v in res.gyr_scale), err=True)
         if output:
             click.echo(f"wrote {output}", err=True)
         else:
@@ -236,6 +239,8 @@ def demo(plot) -> None:
         import numpy as np
 
         click.echo("  final gyro bias estimate [deg/s]: " + ", ".join(f"{v:+.3f}" for v in np.degrees(res.bias[-1])))
+        if res.gyr_scale is not None:
+            click.echo("  gyro scale-factor error estimate [%, + = reads high]: " + ", ".join(f"{100 * v:+.2f}" for v in res.gyr_scale))
         plot_result(res, plot, ref_quat=rec.ref_quat, title="dcmimu demo: BROAD trial 02 excerpt", credit=CREDIT)
         click.echo(f"wrote {plot}")
         click.echo(CREDIT)
