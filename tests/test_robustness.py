@@ -29,6 +29,8 @@ def test_spins_up_to_2000_deg_s():
     assert np.isfinite(res.quat).all() and np.all(res.bias_std <= np.sqrt(Params().p_bias2_init) * (1 + 1e-6))
     assert rmse(res.quat, s.quat, s.movement).inclination < 0.5
     assert _incl(Params.paper(), s) > 5 * rmse(res.quat, s.quat, s.movement).inclination
+    # the simulated gyroscope has no scale error: fast spins must not invent one
+    assert np.abs(res.gyr_scale).max() < 1e-3
 
 
 def test_jittered_sample_times():
@@ -58,6 +60,15 @@ def test_two_hours_at_rest_keep_P_bounded():
         P = f.cov
         assert np.array_equal(P, P.T) and np.linalg.eigvalsh(P).min() > -1e-15
         assert np.allclose(f.bias, res.bias[-1], rtol=0, atol=1e-15)
+        if params.gyr_scale_std > 0:  # at rest the scale errors are unobservable: they stay put
+            from dcmimu._kernels import dcm as K
+            raw = f.get_state().raw
+            P9 = np.zeros((9, 9))
+            P9[np.triu_indices(9)] = raw[K.I_P9:K.I_P9 + 45]
+            P9 = P9 + np.triu(P9, 1).T
+            assert np.linalg.eigvalsh(P9).min() > -1e-15
+            assert np.all(np.sqrt(np.diag(P9)[6:]) <= params.gyr_scale_std * (1 + 1e-9))
+            assert np.abs(f.gyr_scale).max() < 1e-3
     # with rest detection the default learns the bias on all three axes
     res = estimate(gyr, acc, rate=100.0)
     assert np.all(np.abs(np.degrees(res.bias[-1] - bias)) < 0.01)
