@@ -51,7 +51,7 @@ class Result:
     dt : (N,) ndarray
         Sample period used for each row, s.
     cov : (N, 6, 6) ndarray or None
-        Full state covariance after each step (``estimate(..., cov=True)``).
+        Covariance of (c, b) after each step (``estimate(..., cov=True)``).
     params : Params
         The parameters of the run.
     gyr_scale : (3,) ndarray or None
@@ -239,7 +239,8 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         Start the DCM vector from the first usable accelerometer sample, or from
         ``params.x0``.
     cov : bool
-        Also return the full 6×6 covariance of every sample.
+        Also return the 6×6 covariance of (c, b) for every sample (with the scale-error
+        states on, the (c, b) block of the 9×9 covariance).
     smooth : bool
         Offline: run the Rauch–Tung–Striebel smoother over the filter's results (uses
         every sample, past and future, for each estimate; about 0.5 kB of memory per
@@ -428,7 +429,7 @@ class DCMIMU:
 
     @property
     def cov(self) -> np.ndarray:
-        """6×6 state covariance."""
+        """6×6 covariance of (c, b) (with scale-error states, that block of the 9×9 one)."""
         return self._st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy()
 
     @property
