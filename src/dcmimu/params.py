@@ -140,7 +140,10 @@ class Params:
         0.01 = 1 %). Above 0 the filter has three more states k, the rate is taken as
         ω̂ = (1 − k)·(g − b̂) per axis, and k is learnt from how the tilt corrections follow
         the rate (with the coupled low-pass, through S_k = ∂m/∂k as for the bias). 0 = the
-        six-state filter (paper).
+        six-state filter (paper; also about 30 % faster). Default 0.005: consumer MEMS
+        gyroscopes are specified to ±1–3 % before calibration, BROAD's calibrated one reads
+        0.2–0.4 % low; a wider prior learns faster but lets k absorb other errors (timing,
+        misalignment) on some recordings (``docs/accuracy.md``).
     q_gyr_scale2 : float
         Random walk of the scale errors, 1/s (1/s² per sample without
         ``rate_independent``); 0 = constant scale errors.
