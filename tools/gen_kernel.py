@@ -61,14 +61,40 @@ def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6) 
     return "\n".join(lines)
 
 
+def sym_inv3() -> tuple:
+    """The 6 upper entries i00..i22 of a symmetric 3x3 S^-1, and the matrix they form."""
+    si = sp.symbols("i00 i01 i02 i11 i12 i22")
+    return si, sp.Matrix([[si[0], si[1], si[2]], [si[1], si[3], si[4]], [si[2], si[4], si[5]]])
+
+
+def emit_projection(P: sp.Matrix, name: str, doc: str, n: int) -> str:
+    """P <- J P J^T for J = blockdiag((I - u u^T) / L, I), u = c / L, written with the rank-one
+    structure: v = Pcc u, a = u^T v, Pcc' = (Pcc - u v^T - v u^T + a u u^T) / L^2,
+    Pcx' = (I - u u^T) Pcx / L, the rest unchanged (identical to J P J^T)."""
+    u = sp.Matrix(sp.symbols("u0 u1 u2"))
+    vs = sp.Matrix(sp.symbols("v0 v1 v2"))
+    al, L = sp.symbols("al L")
+    Pcc = P[0:3, 0:3]
+    Pcx = P[0:3, 3:n]
+    Pj = P.copy()
+    Pj[0:3, 0:3] = (Pcc - u * vs.T - vs * u.T + al * u * u.T) / L**2
+    Pj[0:3, 3:n] = (Pcx - u * (u.T * Pcx)) / L
+    v_expr = Pcc * u
+    idx = IDX if n == 6 else IDX9
+    body = emit(name, ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in idx], doc, n)
+    pre = [f"    v{k} = {code(v_expr[k])}" for k in range(3)] + ["    al = u0 * v0 + u1 * v1 + u2 * v2"]
+    lines = body.split("\n")
+    at = next(i for i, ln in enumerate(lines) if ln.strip().startswith("(p00"))
+    return "\n".join(lines[:at + 1] + pre + lines[at + 1:])
+
+
 def nine_states() -> list[str]:
     """The same algebra with three gyroscope scale-error states k: the corrected rate is
     w = (1 - k) (g - b), so d c-/d k = d c-/d b diag(u) with u = g - b."""
     P = sym_P(9)
     parts = []
-    si = sp.symbols("i00 i01 i02 i11 i12 i22")
-    Si = sp.Matrix([[si[0], si[1], si[2]], [si[1], si[3], si[4]], [si[2], si[4], si[5]]])
-    qd, qb, qk, L = sp.symbols("qd qb qk L")
+    si, Si = sym_inv3()
+    qd, qb, qk = sp.symbols("qd qb qk")
     A = sp.Matrix(3, 3, sp.symbols("a00 a01 a02 a10 a11 a12 a20 a21 a22"))
     svec = sp.Matrix(sp.symbols("s0 s1 s2"))
     uvec = sp.Matrix(sp.symbols("u0 u1 u2"))
@@ -138,21 +164,8 @@ def nine_states() -> list[str]:
     parts.append(emit("update_cov9", ["P", "K", "M"], [upd_l[i, j] for i, j in IDX9],
                       "Standard-form update P = P - K M^T (upper triangle).", 9))
     # projection onto |c| = 1, J = blockdiag((I - u u^T) / L, I, I)
-    u = sp.Matrix(sp.symbols("u0 u1 u2"))
-    vs = sp.Matrix(sp.symbols("v0 v1 v2"))
-    al = sp.Symbol("al")
-    Pcc = P[0:3, 0:3]
-    Pcx = P[0:3, 3:9]
-    Pj = P.copy()
-    Pj[0:3, 0:3] = (Pcc - u * vs.T - vs * u.T + al * u * u.T) / L**2
-    Pj[0:3, 3:9] = (Pcx - u * (u.T * Pcx)) / L
-    v_expr = Pcc * u
-    body = emit("project_cov9", ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in IDX9],
-                "Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I, I).", 9)
-    pre = [f"    v{k} = {code(v_expr[k])}" for k in range(3)] + ["    al = u0 * v0 + u1 * v1 + u2 * v2"]
-    lines = body.split("\n")
-    at = next(i for i, ln in enumerate(lines) if ln.strip().startswith("(p00"))
-    parts.append("\n".join(lines[:at + 1] + pre + lines[at + 1:]))
+    parts.append(emit_projection(P, "project_cov9",
+                                 "Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I, I).", 9))
     return parts
 
 
@@ -160,7 +173,7 @@ def main() -> None:
     P = sym_P()
     c = sp.Matrix(sp.symbols("c0 c1 c2"))
     w = sp.Matrix(sp.symbols("w0 w1 w2"))
-    h, qd, qb, r, L = sp.symbols("h qd qb r L")
+    h, qd, qb, r = sp.symbols("h qd qb r")
     parts = []
 
     # prediction: F = I + h [[-[w]x, -[c]x], [0, 0]],  P- = F P F^T + diag(qd, qd, qd, qb, qb, qb)
@@ -187,8 +200,7 @@ def main() -> None:
                       "Predicted covariance for F = [[A, -[s]x], [0, I]] (A row-major, s = h c), Q diagonal."))
 
     # zero-rate update of the bias at rest: measurement of b, H = [0 I]
-    si = sp.symbols("i00 i01 i02 i11 i12 i22")
-    Si = sp.Matrix([[si[0], si[1], si[2]], [si[1], si[3], si[4]], [si[2], si[4], si[5]]])
+    si, Si = sym_inv3()
     Kb = P[:, 3:6] * Si
     parts.append(emit("gain_bias", ["P"] + list(map(str, si)), [Kb[i, j] for i in range(6) for j in range(3)],
                       "Gain for a direct bias measurement (H = [0 I]): K = P[:, 3:6] S^-1, row-major."))
@@ -201,8 +213,6 @@ def main() -> None:
                       "Standard-form update P = (I - K H) P for H = [0 I] (upper triangle)."))
 
     # gain: K = P[:, 0:3] S^-1 with S^-1 given by its 6 upper entries
-    si = sp.symbols("i00 i01 i02 i11 i12 i22")
-    Si = sp.Matrix([[si[0], si[1], si[2]], [si[1], si[3], si[4]], [si[2], si[4], si[5]]])
     Kg = P[:, 0:3] * Si
     parts.append(emit("gain", ["P"] + list(map(str, si)), [Kg[i, j] for i in range(6) for j in range(3)],
                       "Kalman gain K = P[:, 0:3] S^-1, row-major (18 values)."))
@@ -243,24 +253,9 @@ def main() -> None:
     parts.append(emit("update_cov_lp", ["P", "K", "M"], [upd_l[i, j] for i, j in IDX],
                       "Standard-form update P = (I - K H) P = P - K M^T (upper triangle)."))
 
-    # projection: J = blockdiag((I - u u^T) / L, I) with unit u;  P <- J P J^T, written with the
-    # rank-one structure: v = Pcc u, a = u^T v, Pcc' = (Pcc - u v^T - v u^T + a u u^T) / L^2,
-    # Pcb' = (I - u u^T) Pcb / L, Pbb' = Pbb  (identical to J P J^T)
-    u = sp.Matrix(sp.symbols("u0 u1 u2"))
-    vs = sp.Matrix(sp.symbols("v0 v1 v2"))
-    al = sp.Symbol("al")
-    Pcc = P[0:3, 0:3]
-    Pcb = P[0:3, 3:6]
-    Pj = P.copy()
-    Pj[0:3, 0:3] = (Pcc - u * vs.T - vs * u.T + al * u * u.T) / L**2
-    Pj[0:3, 3:6] = (Pcb - u * (u.T * Pcb)) / L
-    v_expr = Pcc * u
-    body = emit("project_cov", ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in IDX],
-                "Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I).")
-    pre = [f"    v{k} = {code(v_expr[k])}" for k in range(3)] + ["    al = u0 * v0 + u1 * v1 + u2 * v2"]
-    lines = body.split("\n")
-    at = next(i for i, ln in enumerate(lines) if ln.strip().startswith("(p00"))
-    parts.append("\n".join(lines[:at + 1] + pre + lines[at + 1:]))
+    # projection onto |c| = 1
+    parts.append(emit_projection(P, "project_cov",
+                                 "Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I).", 6))
 
     parts += nine_states()
 
