@@ -274,7 +274,7 @@ total, RMSE in degrees.
 @click.option("--from-motion", is_flag=True, help="Start every run at the trial's first moving sample.")
 @click.option("--trials", help="Comma-separated trial name prefixes (default: every .hdf5 file in DIRECTORY).")
 @click.option("--shift-ms", type=float, default=0.0, show_default=True,
-              help="Compare every estimate predicted this far ahead (IMU/reference time alignment; BROAD: ~2).")
+              help="Compare every estimate predicted this far ahead with the gyroscope (IMU/reference time offset; BROAD's IMU lags its reference by ~2.4, see benchmarks/timing.py).")
 @click.option("--out", "out", type=click.Path(file_okay=False), help="Write benchmark.csv, benchmark.json and "
               "benchmark.png here.")
 def broad(directory, estimators, bias, from_motion, trials, shift_ms, out) -> None:
