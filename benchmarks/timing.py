@@ -6,6 +6,8 @@ An attitude filter takes gyroscope sample k as the rate over the step from t[k-1
 and accelerometer sample k as the specific force at t[k]. This script measures, per
 trial, how far each sensor sits behind that convention, judged by the reference:
 
+The method is :mod:`dcmimu.experiments.timing`:
+
 * gyroscope: over windows of 8 samples in the movement phase, the rotation of the
   reference across the window (its rotation vector divided by the window's length)
   against the mean gyroscope over a window moved by L samples (fractional L by linear
@@ -33,68 +35,8 @@ import sys
 import h5py
 import numpy as np
 from scipy.signal import savgol_filter
-from scipy.spatial.transform import Rotation
 
-LAGS = np.round(np.arange(-2.0, 3.0001, 0.05), 2)
-WINDOW = 8
-
-
-def filled(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``a`` with non-finite rows replaced by the previous finite one, and the finite mask."""
-    ok = np.isfinite(a).all(1)
-    first = int(np.argmax(ok))
-    idx = np.where(ok, np.arange(len(a)), 0)
-    np.maximum.accumulate(idx, out=idx)
-    idx[:first] = first
-    return a[idx], ok
-
-
-def best(res: np.ndarray) -> float:
-    """The lag at the smallest residual, refined by a parabola through it and its neighbours."""
-    i = int(np.nanargmin(res))
-    if 0 < i < len(res) - 1:
-        a, b, c = res[i - 1], res[i], res[i + 1]
-        den = a - 2 * b + c
-        if den > 0:
-            return float(LAGS[i] + 0.5 * (a - c) / den * (LAGS[1] - LAGS[0]))
-    return float(LAGS[i])
-
-
-def gyro_lag(gyr, rot, ok, move, h) -> tuple[float, float, float]:
-    """(lag in samples, residual at lag 0, residual at the best lag), residuals in deg/s."""
-    start = np.arange(4, len(gyr) - WINDOW - 8, WINDOW)
-    end = start + WINDOW
-    use = ok[start] & ok[end] & move[start] & move[end]
-    start, end = start[use], end[use]
-    ref_rate = (rot[start].inv() * rot[end]).as_rotvec() / (WINDOW * h)
-    # integral of the gyroscope, sample j held over [j - 1, j] (the filter's convention)
-    cum = np.vstack([np.zeros((1, 3)), np.cumsum(gyr, axis=0)])  # cum[j] = integral up to t[j - 1]
-    grid = np.arange(len(cum), dtype=float) - 1.0
-    X1 = np.ones((len(start), 1))
-    res = np.empty(len(LAGS))
-    for n, lag in enumerate(LAGS):
-        a = np.column_stack([np.interp(start + lag, grid, cum[:, i]) for i in range(3)])
-        b = np.column_stack([np.interp(end + lag, grid, cum[:, i]) for i in range(3)])
-        X = np.hstack([(b - a) / WINDOW, X1])
-        coef, *_ = np.linalg.lstsq(X, ref_rate, rcond=None)
-        res[n] = np.sqrt(np.mean((ref_rate - X @ coef) ** 2))
-    res = np.degrees(res)
-    return best(res), float(res[LAGS == 0.0][0]), float(np.nanmin(res))
-
-
-def acc_lag(acc, rot, pos, ok, move, h, g0=9.81) -> tuple[float, float, float]:
-    """(lag in samples, RMS difference at lag 0, at the best lag), m/s^2."""
-    pdd = savgol_filter(pos, 31, 3, deriv=2, delta=h, axis=0)
-    implied = rot.inv().apply(pdd + np.array([0.0, 0.0, g0]))
-    measured = savgol_filter(acc, 31, 3, axis=0)
-    use = ok & move
-    use[:40] = use[-40:] = False
-    t = np.arange(len(acc), dtype=float)
-    res = np.empty(len(LAGS))
-    for n, lag in enumerate(LAGS):
-        moved = np.column_stack([np.interp(t - lag, t, implied[:, i]) for i in range(3)])
-        res[n] = np.sqrt(np.mean((measured[use] - moved[use]) ** 2))
-    return best(res), float(res[LAGS == 0.0][0]), float(np.nanmin(res))
+from dcmimu.experiments.timing import acc_lag, gyro_lag
 
 
 def main() -> None:
@@ -111,11 +53,12 @@ def main() -> None:
             quat, pos = fh["opt_quat"][:], fh["opt_pos"][:]
             move = fh["movement"][:].astype(bool)
             h = 1.0 / float(fh.attrs["sampling_rate"])
-        quat, qok = filled(quat)
-        pos, pok = filled(pos)
-        rot = Rotation.from_quat(quat[:, [1, 2, 3, 0]])
-        lg, g0r, g1r = gyro_lag(gyr, rot, qok, move, h)
-        la, a0r, a1r = acc_lag(acc, rot, pos, qok & pok, move, h)
+        g = gyro_lag(gyr, quat, 1.0 / h, move)
+        # the reference position differentiated twice (NaN near gaps, left out); both smoothed alike
+        pdd = savgol_filter(pos, 31, 3, deriv=2, delta=h, axis=0)
+        a = acc_lag(savgol_filter(acc, 31, 3, axis=0), quat, pdd, move)
+        lg, g0r, g1r = g.lag, np.degrees(g.residual_at_zero), np.degrees(g.residual)
+        la, a0r, a1r = a.lag, a.residual_at_zero, a.residual
         lags.append((lg, la))
         ms = 1000 * h
         print(f"{f.stem[:6]:<8}{lg:>9.2f} ({lg * ms:4.1f})      {g0r:6.2f} / {g1r:5.2f}"
