@@ -1,1 +1,2 @@
-"""Error metrics, the demo and plots (matplotlib is imported lazily, only here)."""
+"""Error metrics, the BROAD benchmark, tuning, sensor timing, the paper's experiments, the demo and plots
+(matplotlib is imported lazily, only here)."""
