@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dcmimu.errors import InputError
-from dcmimu.experiments.timing import acc_lag, gyro_lag
+from dcmimu.experiments.timing import acc_lag, gyro_lag, gyro_matrix
 from dcmimu.simulate import random_motion
 
 
@@ -45,3 +45,13 @@ def test_lag_needs_a_reference(truth):
         gyro_lag(truth.rate, np.full_like(truth.quat, np.nan), 200.0)
     with pytest.raises(InputError):
         gyro_lag(truth.rate, truth.quat, 200.0, np.zeros(len(truth.t), dtype=bool))
+
+
+def test_gyro_matrix_recovers_cross_axis_terms(truth):
+    # the gyroscope reads G = A^-1 (rate) + bias: the reference rate is A G - A bias
+    A = np.array([[1.003, 0.004, -0.002], [-0.003, 0.998, 0.005], [0.001, -0.004, 1.001]])
+    bias = np.radians([0.5, -0.3, 0.2])
+    g = delayed(truth.rate, 0.6) @ np.linalg.inv(A).T + bias
+    M, o = gyro_matrix(g, truth.quat, 200.0, truth.movement)
+    np.testing.assert_allclose(M, A, atol=3e-4)
+    np.testing.assert_allclose(o, -A @ bias, atol=np.radians(0.01))

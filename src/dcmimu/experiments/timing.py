@@ -65,6 +65,38 @@ def _fit(res: np.ndarray) -> LagFit:
     return LagFit(_best(res), float(res[LAGS == 0.0][0]), float(np.nanmin(res)))
 
 
+class _Windows:
+    """Reference rates over windows of the movement, and the integrated gyroscope to compare them with."""
+
+    def __init__(self, gyr, quat, rate, mask, window):
+        gyr = np.asarray(gyr, dtype=float)
+        rot, ok = _rotation(quat)
+        if mask is not None:
+            ok = ok & np.asarray(mask, dtype=bool)
+        start = np.arange(4, len(gyr) - window - 8, window)
+        use = ok[start] & ok[start + window]
+        self.start = start[use]
+        self.end = self.start + window
+        self.window = window
+        if self.start.size < 20:
+            raise InputError("too few reference windows to compare the gyroscope with")
+        self.ref_rate = (rot[self.start].inv() * rot[self.end]).as_rotvec() * (rate / window)
+        self.cum = np.vstack([np.zeros((1, 3)), np.cumsum(gyr, axis=0)])  # cum[j]: integral up to t[j - 1]
+        self.grid = np.arange(len(self.cum), dtype=float) - 1.0
+
+    def gyro(self, lag):
+        """Mean gyroscope over each window moved by ``lag`` samples."""
+        a = np.column_stack([np.interp(self.start + lag, self.grid, self.cum[:, i]) for i in range(3)])
+        b = np.column_stack([np.interp(self.end + lag, self.grid, self.cum[:, i]) for i in range(3)])
+        return (b - a) / self.window
+
+    def fit(self, lag):
+        """Least-squares ref_rate = M g + o: (M, o, RMS residual in rad/s)."""
+        X = np.hstack([self.gyro(lag), np.ones((self.start.size, 1))])
+        coef, *_ = np.linalg.lstsq(X, self.ref_rate, rcond=None)
+        return coef[:3].T, coef[3], float(np.sqrt(np.mean((self.ref_rate - X @ coef) ** 2)))
+
+
 def gyro_lag(gyr: np.ndarray, quat: np.ndarray, rate: float, mask: Optional[np.ndarray] = None,
              window: int = 8) -> LagFit:
     """The gyroscope's lag, samples, against the reference orientation ``quat``.
@@ -80,29 +112,24 @@ def gyro_lag(gyr: np.ndarray, quat: np.ndarray, rate: float, mask: Optional[np.n
     gyr : (N, 3) rad/s.  quat : (N, 4) reference (w, x, y, z), sensor to navigation; NaN
         rows are skipped.  rate : Hz.  mask : (N,) bool, the samples to use (default all).
     """
-    gyr = np.asarray(gyr, dtype=float)
-    rot, ok = _rotation(quat)
-    if mask is not None:
-        ok = ok & np.asarray(mask, dtype=bool)
-    h = 1.0 / rate
-    start = np.arange(4, len(gyr) - window - 8, window)
-    end = start + window
-    use = ok[start] & ok[end]
-    start, end = start[use], end[use]
-    if start.size < 20:
-        raise InputError("too few reference windows to measure the gyroscope's lag")
-    ref_rate = (rot[start].inv() * rot[end]).as_rotvec() / (window * h)
-    cum = np.vstack([np.zeros((1, 3)), np.cumsum(gyr, axis=0)])  # cum[j]: integral up to t[j - 1]
-    grid = np.arange(len(cum), dtype=float) - 1.0
-    ones = np.ones((start.size, 1))
-    res = np.empty(LAGS.size)
-    for n, lag in enumerate(LAGS):
-        a = np.column_stack([np.interp(start + lag, grid, cum[:, i]) for i in range(3)])
-        b = np.column_stack([np.interp(end + lag, grid, cum[:, i]) for i in range(3)])
-        X = np.hstack([(b - a) / window, ones])
-        coef, *_ = np.linalg.lstsq(X, ref_rate, rcond=None)
-        res[n] = np.sqrt(np.mean((ref_rate - X @ coef) ** 2))
-    return _fit(res)
+    w = _Windows(gyr, quat, rate, mask, window)
+    return _fit(np.array([w.fit(lag)[2] for lag in LAGS]))
+
+
+def gyro_matrix(gyr: np.ndarray, quat: np.ndarray, rate: float, mask: Optional[np.ndarray] = None,
+                lag: Optional[float] = None, window: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The 3x3 matrix M and offset o (rad/s) with reference rate ≈ M·gyro + o, least squares.
+
+    Windows as in :func:`gyro_lag`, the gyroscope moved by ``lag`` samples (default: the
+    lag :func:`gyro_lag` finds). M − I holds the gyroscope's scale errors (diagonal) and
+    its cross-axis sensitivity and misalignment against the reference (off-diagonal); only
+    axes the recording turns about are determined.
+    """
+    w = _Windows(gyr, quat, rate, mask, window)
+    if lag is None:
+        lag = _best(np.array([w.fit(x)[2] for x in LAGS]))
+    M, o, _ = w.fit(lag)
+    return M, o
 
 
 def acc_lag(acc: np.ndarray, quat: np.ndarray, acc_nav: np.ndarray, mask: Optional[np.ndarray] = None,
