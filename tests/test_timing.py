@@ -45,6 +45,10 @@ def test_lag_needs_a_reference(truth):
         gyro_lag(truth.rate, np.full_like(truth.quat, np.nan), 200.0)
     with pytest.raises(InputError):
         gyro_lag(truth.rate, truth.quat, 200.0, np.zeros(len(truth.t), dtype=bool))
+    with pytest.raises(InputError, match="same N"):
+        gyro_lag(truth.rate[:-5], truth.quat, 200.0)
+    with pytest.raises(InputError, match="same N"):
+        acc_lag(truth.f_body, truth.quat, truth.acc_nav[:, :2])
 
 
 def test_gyro_matrix_recovers_cross_axis_terms(truth):

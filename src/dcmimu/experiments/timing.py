@@ -45,6 +45,13 @@ def _filled(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a[idx], ok
 
 
+def _check(x: np.ndarray, quat, what: str) -> None:
+    q = np.asarray(quat)
+    if x.ndim != 2 or x.shape[1] != 3 or q.ndim != 2 or q.shape[1] != 4 or len(x) != len(q):
+        raise InputError(f"{what} must be (N, 3) and the reference quaternions (N, 4) for the same N, "
+                         f"got {x.shape} and {q.shape}")
+
+
 def _rotation(quat: np.ndarray) -> tuple[Rotation, np.ndarray]:
     q, ok = _filled(np.asarray(quat, dtype=float))
     return Rotation.from_quat(q[:, [1, 2, 3, 0]]), ok
@@ -70,6 +77,7 @@ class _Windows:
 
     def __init__(self, gyr, quat, rate, mask, window):
         gyr = np.asarray(gyr, dtype=float)
+        _check(gyr, quat, "the gyroscope samples")
         rot, ok = _rotation(quat)
         if mask is not None:
             ok = ok & np.asarray(mask, dtype=bool)
@@ -143,6 +151,8 @@ def acc_lag(acc: np.ndarray, quat: np.ndarray, acc_nav: np.ndarray, mask: Option
     adds lever-arm terms: prefer recordings that translate more than they rotate.
     """
     acc = np.asarray(acc, dtype=float)
+    _check(acc, quat, "the accelerometer samples")
+    _check(np.asarray(acc_nav, dtype=float), quat, "acc_nav")
     rot, ok = _rotation(quat)
     nav, nok = _filled(np.asarray(acc_nav, dtype=float))
     ok = ok & nok
