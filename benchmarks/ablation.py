@@ -50,6 +50,7 @@ def main() -> None:
         ("  neither (coupling off, prior 5.7 deg/s)", D.replace(lowpass_bias_coupling=False, p_bias2_init=0.1**2), 1),
         ("  rest gate without the 6 deg/s cap", D.replace(rest_gate_bias_max=0.0), 1),
         ("  no bias variance added when motion resumes", D.replace(motion_bias_std=0.0), 1),
+        ("  no motion-bias memory across rests", D.replace(motion_bias_memory_s=0.0), 1),
         ("  no accelerometer low-pass", D.replace(acc_lowpass_s=0.0), 1),
         ("  no rest detection", D.replace(rest_gyr_thresh=0.0), 1),
         ("  no scale-error noise (q_scale2 = 0)", D.replace(q_scale2=0.0), 1),

@@ -449,6 +449,111 @@ def test_bias_variance_rises_when_motion_resumes():
     assert np.all(np.diag(g.cov)[3:] - b0 < 0.1 * p.motion_bias_std**2)
 
 
+def _rest_motion_rest_motion(rate=100.0, offset=(0.08, -0.06, 0.05), seed=0):
+    """Rest 8 s, motion 40 s, rest 8 s, motion 40 s: rotations about every axis (no translation).
+    The gyroscope reads the rate plus a rest bias, plus ``offset`` (deg/s) while it moves."""
+    from dcmimu.orientation import dcm_from_quat, quat_from_rotvec, quat_mul
+
+    rng = np.random.default_rng(seed)
+    h = 1.0 / rate
+    seg = [(8.0, False), (40.0, True), (8.0, False), (40.0, True)]
+    w, moving = [], []
+    for dur, mov in seg:
+        n = int(dur * rate)
+        t = np.arange(n) * h
+        if mov:
+            env = np.sin(np.pi * t / dur) ** 2  # starts and ends at rest
+            f = rng.uniform(0.1, 0.5, (3, 3))
+            ph = rng.uniform(0, 2 * np.pi, (3, 3))
+            r = np.radians(60.0) * env[:, None] * np.sum(np.sin(2 * np.pi * f[None] * t[:, None, None] + ph[None]), axis=2) / 3
+        else:
+            r = np.zeros((n, 3))
+        w.append(r)
+        moving.append(np.full(n, mov))
+    w = np.vstack(w)
+    moving = np.concatenate(moving)
+    q = np.empty((len(w), 4))
+    q[0] = [1.0, 0.0, 0.0, 0.0]
+    for k in range(1, len(w)):
+        q[k] = quat_mul(q[k - 1], quat_from_rotvec(w[k] * h))
+    up = dcm_from_quat(q)  # the vertical in the sensor frame
+    g0 = Params().g0
+    rest_bias = np.radians([0.3, -0.2, 0.25])
+    gyr = w + rest_bias + np.radians(offset) * moving[:, None] + rng.normal(0, np.radians(0.05), w.shape)
+    acc = g0 * up + rng.normal(0, 0.02, w.shape)
+    return gyr, acc, rate, up, moving, rest_bias
+
+
+def test_motion_bias_memory_starts_the_next_motion_from_the_learnt_offset():
+    """After a break, the bias in motion starts from the rest bias plus the offset learnt before."""
+    gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion()
+    offset = np.radians([0.08, -0.06, 0.05])
+    second = np.flatnonzero(moving)[int(40 * rate)]  # first sample of the second motion
+    on = estimate(gyr, acc, rate=rate)
+    off = estimate(gyr, acc, rate=rate, params=Params(motion_bias_memory_s=0.0))
+    # the motion is detected a little late (it starts slowly): there the bias std jumps up
+    resumed = second + int(np.argmax(on.bias_std[second:, 0] > 0.5 * Params().motion_bias_std))
+    assert 0 < resumed - second < 2 * rate
+    # as motion resumes: memory near rest + offset, without it near the rest bias
+    err_on = np.abs(on.bias[resumed + 1] - (rest_bias + offset))
+    err_off = np.abs(off.bias[resumed + 1] - (rest_bias + offset))
+    # (the offset about the axis that is vertical at rest is learnt least: it moves tilt least)
+    assert np.linalg.norm(err_on) < 0.5 * np.linalg.norm(err_off), np.degrees([err_on, err_off])
+    assert np.all(err_off > 0.6 * np.abs(offset)), np.degrees(err_off)
+    # the first motion is the same with and without memory (nothing learnt yet)
+    np.testing.assert_allclose(on.bias[:second - 1], off.bias[:second - 1], atol=1e-12)
+    # and the tilt over the first 10 s of the second motion is better for it
+    sl = slice(second, second + int(10 * rate))
+    tilt = lambda r: np.sqrt(np.mean(np.arccos(np.clip(np.sum(r.dcm[sl] * up[sl], 1), -1, 1)) ** 2))
+    assert tilt(on) < tilt(off)
+
+
+def test_motion_bias_memory_needs_a_long_enough_motion():
+    """A motion shorter than motion_bias_memory_s teaches no offset: the next motion starts from rest."""
+    gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion()
+    second = np.flatnonzero(moving)[int(40 * rate)]
+    short = estimate(gyr, acc, rate=rate, params=Params(motion_bias_memory_s=60.0))
+    off = estimate(gyr, acc, rate=rate, params=Params(motion_bias_memory_s=0.0))
+    np.testing.assert_allclose(short.bias, off.bias, atol=1e-12)
+    assert second > 0
+
+
+def test_prediction_record_includes_what_motion_resuming_adds():
+    """The smoother's recorded x- and P- carry the bias variance and offset added as motion
+    resumes (they are part of the prediction, not information from a measurement)."""
+    from dcmimu._kernels import dcm as K
+
+    gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion()
+    for scale_std in (0.005, 0.0):
+        p = Params(gyr_scale_std=scale_std)
+        f = DCMIMU(p)
+        f._buf[K.ST_LEN + 18] = 1.0  # record predictions, as the smoother does
+        seen = shifted = 0
+        for k in range(len(gyr)):
+            was_rest = f.get_state().raw[K.I_REST]
+            f.update(gyr[k], acc[k], 1.0 / rate)
+            raw = f.get_state().raw
+            if was_rest == 1.0 and raw[K.I_REST] == 0.0:
+                seen += 1
+                if scale_std > 0:
+                    rec_b = raw[K.I_REC9 + 3:K.I_REC9 + 6]
+                    rec_var = raw[K.I_REC9 + 9 + np.array([24, 30, 35])]
+                else:
+                    rec_b = raw[K.I_REC + 3:K.I_REC + 6]
+                    rec_var = raw[K.I_REC + 6 + np.array([15, 18, 20])]
+                # the recorded bias variance already holds motion_bias_std^2 (it is far larger
+                # than what a single step's update can remove)
+                assert np.all(rec_var > p.motion_bias_std ** 2)
+                # the recorded bias is the rest bias, plus the offset once one has been learnt
+                # (not after a mere flicker of rest)
+                rest_b = raw[K.I_BSTART:K.I_BSTART + 3]
+                if np.allclose(rec_b, rest_b + raw[K.I_DOFF:K.I_DOFF + 3], rtol=0, atol=1e-15):
+                    shifted += raw[K.I_DVALID] == 1.0
+                else:
+                    np.testing.assert_allclose(rec_b, rest_b, rtol=0, atol=1e-15)
+        assert seen >= 2 and shifted >= 1
+
+
 # ---- gyroscope scale-error states (Params.gyr_scale_std > 0: x = (c, b, k), rate (1 - k)(g - b))
 
 def _tri9(P):

@@ -108,6 +108,13 @@ class Params:
         g-sensitivity) make the bias that fits the data differ from it. When motion
         resumes after rest, this variance is added to the bias states, so that the filter
         learns the bias of the motion instead of holding on to the one of the rest. 0 = off.
+    motion_bias_memory_s : float
+        Seconds (default 10). When a rest begins after at least this much motion, the
+        filter keeps the offset between the bias it learnt in that motion and the bias
+        measured at the rest before it; when motion resumes after the next rest, the bias
+        estimate starts from the new rest bias plus that offset instead of the rest bias
+        alone (``motion_bias_std`` is still added). It matters on recordings with breaks:
+        the filter need not learn the offset again after every rest. 0 = off.
     rest_gate_bias_max : float
         The bias standard deviation used in that gate is capped at this, rad/s (default
         6 °/s): right after a cold start, when the bias is still uncertain by the full
@@ -180,6 +187,7 @@ class Params:
     motion_bias_std: float = math.radians(0.3)
     gyr_scale_std: float = 0.005
     q_gyr_scale2: float = 0.0
+    motion_bias_memory_s: float = 10.0
 
     def __post_init__(self) -> None:
         x0 = tuple(float(v) for v in self.x0)
@@ -191,7 +199,7 @@ class Params:
         positive = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
         non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
                         "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std",
-                        "gyr_scale_std", "q_gyr_scale2")
+                        "gyr_scale_std", "q_gyr_scale2", "motion_bias_memory_s")
         positive += ("rest_bias_r2", "rest_lowpass_s")
         for name in positive + non_negative:
             v = getattr(self, name)
@@ -215,6 +223,7 @@ class Params:
             yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
             prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
             rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0, gyr_scale_std=0.0,
+            motion_bias_memory_s=0.0,
         )
 
     @classmethod
@@ -272,4 +281,5 @@ class Params:
         cfg[27] = self.motion_bias_std ** 2
         cfg[28] = self.gyr_scale_std ** 2
         cfg[29] = self.q_gyr_scale2
+        cfg[30] = self.motion_bias_memory_s
         return cfg

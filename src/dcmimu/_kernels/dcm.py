@@ -43,6 +43,10 @@ State vector ``st`` (float64, length ``ST_LEN``)::
     [187:256] the latest prediction of the 9-state filter, written when cfg[18] = 1: x- (9),
             upper triangle of P- (45), A (9), s (3) and u = g - b (3) of
             F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]
+    [256:259] the bias estimate when motion last resumed after rest (the rest bias)
+    [259:262] the offset of the bias learnt in the last long-enough motion from that rest bias
+    [262]   1 once that offset has been learnt, [263] time in motion since the last rest (s),
+    [264]   1 once [256:259] holds a rest bias, [265] time at rest since the rest began (s)
 
 Configuration ``cfg`` (float64, length ``CFG_LEN``)::
 
@@ -79,6 +83,9 @@ Configuration ``cfg`` (float64, length ``CFG_LEN``)::
     [28] initial variance of the gyroscope scale errors k (dimensionless); 0 = no scale states
          (the 6-state filter)
     [29] scale-error random walk: Q_kk = cfg[29] h (with [11] = 1) or cfg[29] h^2
+    [30] motion-bias memory: when rest begins after at least cfg[30] s of motion, keep the
+         bias learnt in that motion minus the rest bias before it, and add it to the bias
+         when motion next resumes after rest; 0 = off
 """
 
 from __future__ import annotations
@@ -90,9 +97,9 @@ from numba import njit
 
 from dcmimu._kernels import _ekf
 
-ST_LEN = 256
+ST_LEN = 266
 I_KDEV = 117
-CFG_LEN = 30
+CFG_LEN = 31
 
 I_C = 0
 I_B = 3
@@ -127,6 +134,12 @@ I_SK = 177
 I_KON = 186
 I_REC9 = 187
 REC9_LEN = 69
+I_BSTART = 256
+I_DOFF = 259
+I_DVALID = 262
+I_MOVE_T = 263
+I_BVALID = 264
+I_RESTDUR = 265
 
 STATUS_OK = 0
 STATUS_PREDICT_ONLY = 1
@@ -284,6 +297,28 @@ def _turn_sensitivity_k(st, A, n0, n1, n2, u0, u1, u2):
     st[S + 6] = A[6] * s00 + A[7] * s10 + A[8] * s20 + n1 * u0
     st[S + 7] = A[6] * s01 + A[7] * s11 + A[8] * s21 - n0 * u1
     st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
+
+
+@njit(**_NB)
+def _record_motion_resumes(st, scaled, q, d0, d1, d2):
+    """The bias variance q and bias offset d added as motion resumes belong to the prediction:
+    add them to the recorded x- and P- too, so that the smoother takes them for dynamics, not
+    for information from a measurement."""
+    if scaled:
+        R = I_REC9
+        st[R + 3] += d0
+        st[R + 4] += d1
+        st[R + 5] += d2
+        st[R + 9 + 24] += q
+        st[R + 9 + 30] += q
+        st[R + 9 + 35] += q
+    else:
+        st[I_REC + 3] += d0
+        st[I_REC + 4] += d1
+        st[I_REC + 5] += d2
+        st[I_REC + 6 + 15] += q
+        st[I_REC + 6 + 18] += q
+        st[I_REC + 6 + 20] += q
 
 
 @njit(**_NB)
@@ -615,15 +650,46 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         else:
             st[I_REST_T] = 0.0
         at_rest = st[I_REST_T] >= cfg[15]
-    if cfg[27] > 0.0 and st[I_REST] == 1.0 and not at_rest:
-        # motion resumes: the zero-rate update measured the bias at zero rate, and the bias seen
-        # in motion differs from it by rate-dependent gyro errors (variance cfg[27])
+    if st[I_REST] == 1.0 and not at_rest:
+        # motion resumes. The zero-rate update measured the bias at zero rate; the bias seen in
+        # motion differs from it by rate-dependent gyro errors: add their variance cfg[27], and
+        # (cfg[30] > 0) start from the offset learnt in the last motion
         q = cfg[27]
-        if scaled:
-            P9 = _add_bias_var9(P9, q)
+        d0 = d1 = d2 = 0.0
+        if cfg[30] > 0.0:
+            for i in range(3):
+                st[I_BSTART + i] = st[3 + i]
+            st[I_BVALID] = 1.0
+            st[I_MOVE_T] = 0.0
+            if st[I_DVALID] != 0.0 and st[I_RESTDUR] >= cfg[15]:  # not after a flicker of rest
+                d0 = st[I_DOFF]
+                d1 = st[I_DOFF + 1]
+                d2 = st[I_DOFF + 2]
+                st[3] += d0
+                st[4] += d1
+                st[5] += d2
+                if coupled:  # the low-pass as if turned with the new bias
+                    for i in range(3):
+                        st[I_M + i] += st[I_SLP + 3 * i] * d0 + st[I_SLP + 3 * i + 1] * d1 + st[I_SLP + 3 * i + 2] * d2
+        if q > 0.0:
+            if scaled:
+                P9 = _add_bias_var9(P9, q)
+            else:
+                P = (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13],
+                     P[14], P[15] + q, P[16], P[17], P[18] + q, P[19], P[20] + q)
+        if cfg[18] != 0.0:
+            _record_motion_resumes(st, scaled, q, d0, d1, d2)
+    elif cfg[30] > 0.0 and st[I_REST] == 0.0 and at_rest:
+        # rest begins: after enough motion, keep the bias learnt in it minus the rest bias before it
+        if st[I_BVALID] != 0.0 and st[I_MOVE_T] >= cfg[30]:
+            for i in range(3):
+                st[I_DOFF + i] = st[3 + i] - st[I_BSTART + i]
+            st[I_DVALID] = 1.0
+    if cfg[30] > 0.0:
+        if at_rest:
+            st[I_RESTDUR] = 0.0 if st[I_REST] == 0.0 else st[I_RESTDUR] + h
         else:
-            P = (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13],
-                 P[14], P[15] + q, P[16], P[17], P[18] + q, P[19], P[20] + q)
+            st[I_MOVE_T] += h
     st[I_REST] = 1.0 if at_rest else 0.0
 
     # ---- measurement: the accelerometer sample, or its low-pass carried along by the gyroscope
