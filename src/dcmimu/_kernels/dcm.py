@@ -304,21 +304,17 @@ def _record_motion_resumes(st, scaled, q, d0, d1, d2):
     """The bias variance q and bias offset d added as motion resumes belong to the prediction:
     add them to the recorded x- and P- too, so that the smoother takes them for dynamics, not
     for information from a measurement."""
-    if scaled:
-        R = I_REC9
-        st[R + 3] += d0
-        st[R + 4] += d1
-        st[R + 5] += d2
-        st[R + 9 + 24] += q
-        st[R + 9 + 30] += q
-        st[R + 9 + 35] += q
-    else:
-        st[I_REC + 3] += d0
-        st[I_REC + 4] += d1
-        st[I_REC + 5] += d2
-        st[I_REC + 6 + 15] += q
-        st[I_REC + 6 + 18] += q
-        st[I_REC + 6 + 20] += q
+    # recorded x- starts with c, b; P- is an upper triangle whose bias variances sit at
+    # (3,3) (4,4) (5,5): entries 24 30 35 of 45 (nine states) or 15 18 20 of 21 (six)
+    xb = I_REC9 + 3 if scaled else I_REC + 3
+    pv = I_REC9 + 9 if scaled else I_REC + 6
+    v0, v1, v2 = (24, 30, 35) if scaled else (15, 18, 20)
+    st[xb] += d0
+    st[xb + 1] += d1
+    st[xb + 2] += d2
+    st[pv + v0] += q
+    st[pv + v1] += q
+    st[pv + v2] += q
 
 
 @njit(**_NB)
