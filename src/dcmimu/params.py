@@ -44,6 +44,16 @@ class Params:
         Gain of the adaptive part, with |a| the non-gravitational acceleration in m/s²
         (m/s²·s, or m/s² per sample in the paper). With the accelerometer low-pass on,
         |a| is what is left of it in the low-passed measurement.
+    r_acc2_still, r_still_rate : float
+        Extra accelerometer variance while the sensor turns slowly, added to R as
+        r_acc2_still / (1 + |ω̂|²/r_still_rate²) ((m/s²)²·s like ``r_acc2``; rad/s). While
+        the sensor hardly turns, a slow linear acceleration that the low-pass lets through
+        looks exactly like a tilt (or, over time, like a gyroscope bias), so the update
+        should lean on the gyroscope; once it turns, the gyroscope's rate-proportional
+        errors (scale, misalignment, timing) grow and the low-passed accelerometer direction
+        moves through the sensor frame, so the update leans on the accelerometer. Default
+        0.25 and 1.5 rad/s (86 °/s): R falls from 0.31 to ``r_acc2`` = 0.06 as the rate
+        rises. 0 = a constant R (paper).
     p_dcm2_init, p_bias2_init : float
         Initial variance of the DCM states (dimensionless) and of the biases, (rad/s)².
         The default bias prior is σ = 20 °/s: the zero-rate offset of consumer MEMS
@@ -159,7 +169,10 @@ class Params:
     g0: float = 9.8189
     q_dcm2: float = 1e-5
     q_bias2: float = 4e-7
-    r_acc2: float = 0.125
+    r_acc2: float = 0.06
+    r_acc2_still: float = 0.25
+    r_still_rate: float = 1.5
+    r_still_bias_std: float = math.radians(1.0)
     r_a2: float = 0.0
     p_dcm2_init: float = 1.0**2
     p_bias2_init: float = math.radians(20.0)**2
@@ -199,8 +212,8 @@ class Params:
         positive = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
         non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
                         "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std",
-                        "gyr_scale_std", "q_gyr_scale2", "motion_bias_memory_s")
-        positive += ("rest_bias_r2", "rest_lowpass_s")
+                        "gyr_scale_std", "q_gyr_scale2", "motion_bias_memory_s", "r_acc2_still", "r_still_bias_std")
+        positive += ("rest_bias_r2", "rest_lowpass_s", "r_still_rate")
         for name in positive + non_negative:
             v = getattr(self, name)
             if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
@@ -223,7 +236,7 @@ class Params:
             yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
             prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
             rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0, gyr_scale_std=0.0,
-            motion_bias_memory_s=0.0,
+            motion_bias_memory_s=0.0, r_acc2_still=0.0,
         )
 
     @classmethod
@@ -282,4 +295,7 @@ class Params:
         cfg[28] = self.gyr_scale_std ** 2
         cfg[29] = self.q_gyr_scale2
         cfg[30] = self.motion_bias_memory_s
+        cfg[31] = self.r_acc2_still
+        cfg[32] = self.r_still_rate
+        cfg[33] = self.r_still_bias_std
         return cfg

@@ -86,6 +86,11 @@ Configuration ``cfg`` (float64, length ``CFG_LEN``)::
     [30] motion-bias memory: when rest begins after at least cfg[30] s of motion, keep the
          bias learnt in that motion minus the rest bias before it, and add it to the bias
          when motion next resumes after rest; 0 = off
+    [31] accelerometer variance added while the sensor turns slowly, (m/s^2)^2 (times s with
+         [11] = 1): R += cfg[31] / (1 + |w|^2 / cfg[32]^2); 0 = off
+    [32] the rate (rad/s) at which that extra variance has halved
+    [33] bias standard deviation (rad/s) at which it has halved again: it is multiplied by
+         1 / (1 + mean bias variance / cfg[33]^2); 0 = not faded
 """
 
 from __future__ import annotations
@@ -99,7 +104,7 @@ from dcmimu._kernels import _ekf
 
 ST_LEN = 266
 I_KDEV = 117
-CFG_LEN = 31
+CFG_LEN = 34
 
 I_C = 0
 I_B = 3
@@ -742,6 +747,18 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         else:
             ea = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
         r = (cfg[3] + cfg[4] * ea) / (g0 * g0)
+        if cfg[31] > 0.0:
+            # while the sensor hardly turns, slow linear acceleration in the low-pass looks just
+            # like a tilt: more variance, falling off as the rate passes cfg[32]
+            wr = (w0 * w0 + w1 * w1 + w2 * w2) / (cfg[32] * cfg[32])
+            # leaning on the gyroscope pays only once its bias is known: fade the extra variance
+            # out while the mean bias variance is large against cfg[33]^2
+            if scaled:
+                vb = (P9[24] + P9[30] + P9[35]) / 3.0
+            else:
+                vb = (P[15] + P[18] + P[20]) / 3.0
+            fb = 1.0 / (1.0 + vb / (cfg[33] * cfg[33])) if cfg[33] > 0.0 else 1.0
+            r += fb * cfg[31] / (1.0 + wr) / (g0 * g0)
         if at_rest and cfg[23] > 0.0:
             r = cfg[23] / (g0 * g0)
         if density:
