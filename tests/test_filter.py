@@ -693,3 +693,38 @@ def test_scale_errors_are_learnt_in_motion():
     assert np.sqrt(np.mean(err[late] ** 2)) < 0.5 * np.sqrt(np.mean(e6[late] ** 2))
     batch = estimate(gyr, a, dt=dt, params=p)
     assert np.array_equal(batch.gyr_scale, k)  # streaming = batch
+
+
+# ---- the accelerometer variance that falls with the rate (r_acc2_still, r_still_rate)
+
+def _tilt_decay(params: Params, rate_rad_s: float, n: int = 100) -> float:
+    """Tilt error (rad) left after n steps at 100 Hz of a steady turn about the vertical,
+    started 5 degrees off (and its variance (5 deg)^2), rest detection off (the accelerometer
+    sees gravity alone)."""
+    tilt = math.radians(5.0)
+    p = params.replace(x0=(math.sin(tilt), 0.0, math.cos(tilt), 0.0, 0.0, 0.0), rest_gyr_thresh=0.0,
+                       p_dcm2_init=tilt ** 2)
+    gyr = np.tile([0.0, 0.0, rate_rad_s], (n, 1))
+    acc = np.tile([0.0, 0.0, p.g0], (n, 1))
+    r = estimate(gyr, acc, rate=100.0, params=p, init="params")
+    return float(np.arccos(np.clip(r.dcm[-1, 2], -1.0, 1.0)))
+
+
+@pytest.mark.parametrize("scale_std", [0.005, 0.0])
+def test_still_variance_slows_corrections_only_when_turning_slowly(scale_std):
+    known = Params(gyr_scale_std=scale_std, p_bias2_init=math.radians(0.05) ** 2, q_bias2=0.0)
+    flat = known.replace(r_acc2_still=0.0)
+    # turning slowly: the extra variance (0.25 on top of 0.06) slows the correction down
+    assert _tilt_decay(known, 0.05) > 2.0 * _tilt_decay(flat, 0.05)
+    # turning at 20 rad/s (13 x r_still_rate) it has fallen to 1/180: the same correction
+    fast, fast_flat = _tilt_decay(known, 20.0), _tilt_decay(flat, 20.0)
+    assert abs(fast - fast_flat) < 0.05 * fast_flat
+
+
+def test_still_variance_fades_while_the_bias_is_unknown():
+    """With the bias uncertain by 20 deg/s (cold start) the extra variance is faded out: the
+    correction is as fast as without it; not faded (r_still_bias_std = 0) it is slower."""
+    cold = Params(p_bias2_init=math.radians(20.0) ** 2)
+    flat = _tilt_decay(cold.replace(r_acc2_still=0.0), 0.05, n=400)
+    assert abs(_tilt_decay(cold, 0.05, n=400) - flat) < 0.05 * flat
+    assert _tilt_decay(cold.replace(r_still_bias_std=0.0), 0.05, n=400) > 2.0 * flat
