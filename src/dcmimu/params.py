@@ -37,7 +37,8 @@ class Params:
     q_bias2 : float
         Bias process noise: Q_bb = h·q_bias2, (rad/s)²/s (paper: h²·q_bias2, (rad/s²)²).
     r_acc2 : float
-        Constant part of the accelerometer measurement variance. With
+        Constant part of the accelerometer measurement variance (all of it at fast
+        rotation when ``r_acc2_still`` > 0). With
         ``rate_independent``, R = (r_acc2 + r_a2·|a|)/h in (m/s²)²·s; in the paper R is per
         sample, (m/s²)².
     r_a2 : float
@@ -54,6 +55,11 @@ class Params:
         moves through the sensor frame, so the update leans on the accelerometer. Default
         0.25 and 1.5 rad/s (86 °/s): R falls from 0.31 to ``r_acc2`` = 0.06 as the rate
         rises. 0 = a constant R (paper).
+    r_still_bias_std : float
+        Rad/s (default 1 °/s). Leaning on the gyroscope pays only once its bias is known:
+        the extra variance above is multiplied by 1 / (1 + σ_b²/r_still_bias_std²), σ_b² the
+        mean bias variance, so that after a cold start in motion with a large unknown bias
+        the accelerometer keeps its weight until the bias is learnt. 0 = not faded.
     p_dcm2_init, p_bias2_init : float
         Initial variance of the DCM states (dimensionless) and of the biases, (rad/s)².
         The default bias prior is σ = 20 °/s: the zero-rate offset of consumer MEMS
