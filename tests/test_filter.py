@@ -518,6 +518,23 @@ def test_motion_bias_memory_needs_a_long_enough_motion():
     assert second > 0
 
 
+
+def test_motion_bias_memory_clips_an_implausible_offset():
+    """An offset beyond 3 motion_bias_std (here 2 deg/s in motion) is kept only up to that."""
+    offset = (2.0, -2.0, 0.05)
+    gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion(offset=offset)
+    f = DCMIMU(Params())
+    lim = 3.0 * Params().motion_bias_std
+    learnt = None
+    for k in range(len(gyr)):
+        f.update(gyr[k], acc[k], 1.0 / rate)
+        raw = f.get_state().raw
+        if learnt is None and raw[dcmimu._kernels.dcm.I_DVALID] == 1.0:
+            learnt = raw[dcmimu._kernels.dcm.I_DOFF:dcmimu._kernels.dcm.I_DOFF + 3].copy()
+    assert learnt is not None
+    np.testing.assert_allclose(np.abs(learnt[:2]), lim, rtol=1e-12)
+    assert abs(learnt[2]) < lim
+
 def test_prediction_record_includes_what_motion_resuming_adds():
     """The smoother's recorded x- and P- carry the bias variance and offset added as motion
     resumes (they are part of the prediction, not information from a measurement)."""

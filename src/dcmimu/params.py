@@ -130,7 +130,10 @@ class Params:
         measured at the rest before it; when motion resumes after the next rest, the bias
         estimate starts from the new rest bias plus that offset instead of the rest bias
         alone (``motion_bias_std`` is still added). It matters on recordings with breaks:
-        the filter need not learn the offset again after every rest. 0 = off.
+        the filter need not learn the offset again after every rest. Each axis of the
+        offset is clipped to 3 × ``motion_bias_std`` (a larger one is more likely a
+        misestimate than the sensor; with ``motion_bias_std`` = 0 the memory does nothing).
+        0 = off.
     rest_gate_bias_max : float
         The bias standard deviation used in that gate is capped at this, rad/s (default
         6 °/s): right after a cold start, when the bias is still uncertain by the full

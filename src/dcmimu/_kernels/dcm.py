@@ -84,8 +84,8 @@ Configuration ``cfg`` (float64, length ``CFG_LEN``)::
          (the 6-state filter)
     [29] scale-error random walk: Q_kk = cfg[29] h (with [11] = 1) or cfg[29] h^2
     [30] motion-bias memory: when rest begins after at least cfg[30] s of motion, keep the
-         bias learnt in that motion minus the rest bias before it, and add it to the bias
-         when motion next resumes after rest; 0 = off
+         bias learnt in that motion minus the rest bias before it (each axis clipped to
+         3 sqrt(cfg[27])), and add it to the bias when motion next resumes after rest; 0 = off
     [31] accelerometer variance added while the sensor turns slowly, (m/s^2)^2 (times s with
          [11] = 1): R += cfg[31] / (1 + |w|^2 / cfg[32]^2); 0 = off
     [32] the rate (rad/s) at which that extra variance has halved
@@ -683,8 +683,11 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     elif cfg[30] > 0.0 and st[I_REST] == 0.0 and at_rest:
         # rest begins: after enough motion, keep the bias learnt in it minus the rest bias before it
         if st[I_BVALID] != 0.0 and st[I_MOVE_T] >= cfg[30]:
+            # the offset is a draw from the motion-bias prior (sigma^2 = cfg[27]): beyond three
+            # sigma it is more likely a misestimate than the sensor, and is not believed further
+            lim = 3.0 * math.sqrt(cfg[27])
             for i in range(3):
-                st[I_DOFF + i] = st[3 + i] - st[I_BSTART + i]
+                st[I_DOFF + i] = min(max(st[3 + i] - st[I_BSTART + i], -lim), lim)
             st[I_DVALID] = 1.0
     if cfg[30] > 0.0:
         if at_rest:
