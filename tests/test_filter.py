@@ -328,7 +328,13 @@ def test_params_validation_and_paper():
     assert (p.prediction, p.yaw_method, p.joseph, p.rate_independent) == ("first_order", "published", True, False)
     assert p.acc_lowpass_s == p.rest_gyr_thresh == p.q_scale2 == p.s_clamp == p.p_increment == 0.0
     assert p.p_dcm2_accel_init == 0.0
+    assert p.motion_bias_memory_s == p.r_acc2_still == p.motion_bias_std == p.gyr_scale_std == 0.0
     assert Params() != p and Params.cpp() == p.replace(s_clamp=1e-8, p_increment=1e-10)
+    for name in ("r_acc2_still", "r_still_bias_std", "motion_bias_memory_s"):
+        with pytest.raises(ValueError, match=name):
+            Params(**{name: -1.0})
+    with pytest.raises(ValueError, match="r_still_rate"):
+        Params(r_still_rate=0.0)
     with pytest.raises(ValueError, match="prediction"):
         Params(prediction="magic")
     with pytest.raises(ValueError, match="g0"):
