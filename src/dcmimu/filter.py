@@ -291,6 +291,15 @@ def _scale_of(st: np.ndarray, cfg: np.ndarray) -> Optional[np.ndarray]:
     return st[_k.I_K:_k.I_K + 3].copy() if cfg[28] > 0.0 else None
 
 
+def _full_cov(st: np.ndarray, cfg: np.ndarray) -> np.ndarray:
+    """The covariance of all the filter's states: 6x6 (c, b), or 9x9 (c, b, k) with scale states."""
+    if cfg[28] > 0.0 and st[_k.I_KON] != 0.0:
+        P = np.zeros((9, 9))
+        P[np.triu_indices(9)] = st[_k.I_P9:_k.I_P9 + 45]
+        return P + np.triu(P, 1).T
+    return st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy()
+
+
 def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     """Forward filter with recorded predictions, then the RTS backward pass (over all the
     filter's states, scale errors included)."""
@@ -373,6 +382,7 @@ class DCMIMU:
         # one buffer: kernel state, then configuration (one array to hand to the kernel)
         self._buf = np.concatenate([_initial_state(self._params), cfg])
         self._st = self._buf[:_k.ST_LEN]
+        self._cfg = self._buf[_k.ST_LEN:]
 
     @property
     def params(self) -> Params:
@@ -419,7 +429,7 @@ class DCMIMU:
     def gyr_scale(self) -> Optional[np.ndarray]:
         """Scale-factor error estimate k per gyroscope axis (rate = (1 − k)·(g − b)); None
         when ``gyr_scale_std`` is 0."""
-        return _scale_of(self._st, self._buf[_k.ST_LEN:])
+        return _scale_of(self._st, self._cfg)
 
     @property
     def bias_std(self) -> np.ndarray:

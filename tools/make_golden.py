@@ -1,0 +1,133 @@
+"""Write tests/data/golden.npz: the filter's outputs frozen, for behaviour-preserving refactors.
+
+Run this only when a change is meant to alter the filter's numbers, and say so in the
+commit message; ``tests/test_golden.py`` compares every run against this file to 1e-12.
+
+Two recordings:
+
+- ``excerpt``: the shipped BROAD excerpt (55 s, 286 Hz, real sensor);
+- ``sim``: a simulated one made here and stored whole, so that a later change of the
+  simulator cannot move it: rest, mixed motion with a gyroscope bias, a rest, the same motion
+  played backwards, jittered sample periods, a few missing gyroscope and accelerometer
+  samples. It passes through every stage of the default filter (rest detection, motion
+  resuming with the motion-bias memory, the coupled low-pass, the scale states).
+
+For each case the snapshot holds every ``STRIDE``-th row of every output (a wrong number
+anywhere propagates into the rows that follow), every ``COV_STRIDE``-th covariance and the
+final kernel state of the streaming filter (the 9-state covariance included).
+"""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+OUT = ROOT / "tests" / "data" / "golden.npz"
+STRIDE = 25
+COV_STRIDE = 100
+FIELDS = ("quat", "roll", "pitch", "yaw", "bias", "bias_std", "acc_ng", "dcm", "status")
+
+
+def sim_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """gyr, acc, dt of the simulated golden recording (about 56 s at 100 Hz)."""
+    from dcmimu.simulate import simulate
+
+    rate = 100.0
+    bias = np.radians([1.5, -0.8, 2.0])
+    sim = simulate(25.0, rate, motion="mixed", seed=7, rest_s=4.0, gyr_bias=bias, jitter=0.2,
+                   max_rate_deg_s=120.0, max_acc=3.0)
+    g1, a1 = sim.gyr, sim.acc
+    dt1 = np.diff(sim.t, prepend=sim.t[0] - 1.0 / rate)
+    rng = np.random.default_rng(11)
+    n_rest = int(6.0 * rate)
+    g2 = bias + 0.002 * rng.standard_normal((n_rest, 3))
+    a2 = sim.truth.f_body[-1] + 0.03 * rng.standard_normal((n_rest, 3))
+    dt2 = np.full(n_rest, 1.0 / rate)
+    # the motion backwards: the rate changes sign, the specific force does not
+    g3 = -(g1[::-1] - bias) + bias
+    a3 = a1[::-1].copy()
+    dt3 = dt1[::-1].copy()
+    gyr = np.concatenate([g1, g2, g3])
+    acc = np.concatenate([a1, a2, a3])
+    dt = np.concatenate([dt1, dt2, dt3])
+    gyr[[900, 3001, 3002]] = np.nan
+    acc[[1200, 4000]] = np.nan
+    return gyr, acc, dt
+
+
+def excerpt_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    from dcmimu.experiments.demo import load_sample
+
+    rec = load_sample()
+    h = np.diff(rec.t, prepend=rec.t[0] - 1.0 / rec.rate) if rec.t is not None else np.full(len(rec), 1.0 / rec.rate)
+    return rec.gyr, rec.acc, h
+
+
+def cases() -> dict:
+    """name -> (Params, smooth)."""
+    from dcmimu.params import Params
+
+    return {
+        "default": (Params(), False),
+        "default6": (Params().replace(gyr_scale_std=0.0), False),
+        "paper": (Params.paper(), False),
+        "cpp": (Params.cpp(), False),
+        "smooth": (Params(), True),
+        "smooth6": (Params().replace(gyr_scale_std=0.0), True),
+    }
+
+
+def compute(gyr: np.ndarray, acc: np.ndarray, dt: np.ndarray) -> dict[str, np.ndarray]:
+    """The snapshot arrays of every case on one recording (keys ``case/field``)."""
+    import warnings
+
+    from dcmimu.filter import DCMIMU, _full_cov, estimate
+
+    out = {}
+    for name, (params, smooth) in cases().items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = estimate(gyr, acc, dt=dt, params=params, smooth=smooth, cov=True)
+        for f in FIELDS:
+            out[f"{name}/{f}"] = np.asarray(getattr(res, f))[::STRIDE]
+        out[f"{name}/cov"] = res.cov[::COV_STRIDE]
+        if res.gyr_scale is not None:
+            out[f"{name}/gyr_scale"] = res.gyr_scale
+        if not smooth:
+            f = DCMIMU(params)
+            for k in range(gyr.shape[0]):
+                f.update(gyr[k], acc[k], dt[k])
+            st = f.get_state()
+            out[f"{name}/final_x"] = st.x
+            out[f"{name}/final_P"] = st.P
+            out[f"{name}/final_yaw"] = np.array(st.yaw)
+            if f.gyr_scale is not None:
+                out[f"{name}/final_gyr_scale"] = f.gyr_scale
+                out[f"{name}/final_P9"] = _full_cov(f._st, f._cfg)
+    return out
+
+
+def snapshot() -> dict[str, np.ndarray]:
+    gs, as_, ds = sim_recording()
+    ge, ae, de = excerpt_recording()
+    snap = {"sim_in/gyr": gs, "sim_in/acc": as_, "sim_in/dt": ds}
+    for rec, (g, a, d) in (("sim", (gs, as_, ds)), ("excerpt", (ge, ae, de))):
+        for k, v in compute(g, a, d).items():
+            snap[f"{rec}/{k}"] = v
+    return snap
+
+
+def main() -> int:
+    sys.path.insert(0, str(ROOT / "src"))
+    snap = snapshot()
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(OUT, **snap)
+    print(f"wrote {OUT.relative_to(ROOT)}: {len(snap)} arrays, {OUT.stat().st_size / 1e6:.2f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
