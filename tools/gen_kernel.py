@@ -42,22 +42,50 @@ def code(e: sp.Expr) -> str:
     return re.sub(r"\b(\w+)\*\*2\b", r"(\1*\1)", src)
 
 
+def wrap(head: str, items: list[str], tail: str, indent: str = "    ", width: int = 96) -> list[str]:
+    """``head item, item, ... tail`` broken into lines of at most ``width`` characters."""
+    lines, cur = [], indent + head
+    for k, it in enumerate(items):
+        piece = it + (", " if k < len(items) - 1 else "")
+        if len(cur) + len(piece) > width and cur.strip() != head.strip():
+            lines.append(cur.rstrip())
+            cur = indent + "    "
+        cur += piece
+    lines.append(cur.rstrip() + tail)
+    return lines
+
+
+def labels(n_out: int, n: int) -> list[str]:
+    """What each returned value is, for the comments of the generated code."""
+    idx = IDX if n == 6 else IDX9
+    if n_out == len(idx):
+        return [f"P[{i}, {j}]" for i, j in idx]
+    if n_out == 3 * n:
+        return [f"[{i}, {j}]" for i in range(n) for j in range(3)]
+    if n_out == 6:
+        return [f"[{i}, {j}]" for i in range(3) for j in range(i, 3)]
+    return [""] * n_out
+
+
+def ret(outs: list[str], n: int) -> list[str]:
+    """The return statement, one value a line with what it is."""
+    lab = labels(len(outs), n)
+    body = [f"        {o},  # {lb}" if lb else f"        {o}," for o, lb in zip(outs, lab)]
+    return ["    return ("] + body + ["    )"]
+
+
 def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6) -> str:
     """One numba function; argument "P" stands for the 21 entries (45 with n = 9), "K" and
     "M" for 18 (6x3, row-major; 27 with n = 9)."""
     reps, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
-    lines = ["", "", "@njit(**_NB)", f"def {name}({', '.join(args)}):", f'    """{doc}"""']
+    lines = ["", "", "@njit(**_NB)"] + wrap(f"def {name}(", args, "):", indent="") + [f'    """{doc}"""']
     pn, kn, mn = (PNAMES, KNAMES, MNAMES) if n == 6 else (PNAMES9, KNAMES9, MNAMES9)
-    if "P" in args:
-        lines.append(f"    ({', '.join(pn)}) = P")
-    if "K" in args:
-        lines.append(f"    ({', '.join(kn)}) = K")
-    if "M" in args:
-        lines.append(f"    ({', '.join(mn)}) = M")
+    for arg, names in (("P", pn), ("K", kn), ("M", mn)):
+        if arg in args:
+            lines += wrap("(", names, f") = {arg}")
     for s, e in reps:
         lines.append(f"    {s} = {code(e)}")
-    res = ", ".join(code(e) for e in red)
-    lines.append(f"    return ({res},)")
+    lines += ret([code(e) for e in red], n)
     return "\n".join(lines)
 
 
@@ -84,7 +112,7 @@ def emit_projection(P: sp.Matrix, name: str, doc: str, n: int) -> str:
     body = emit(name, ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in idx], doc, n)
     pre = [f"    v{k} = {code(v_expr[k])}" for k in range(3)] + ["    al = u0 * v0 + u1 * v1 + u2 * v2"]
     lines = body.split("\n")
-    at = next(i for i, ln in enumerate(lines) if ln.strip().startswith("(p00"))
+    at = next(i for i, ln in enumerate(lines) if ln.endswith(") = P"))
     return "\n".join(lines[:at + 1] + pre + lines[at + 1:])
 
 
@@ -123,12 +151,12 @@ def nine_states() -> list[str]:
         out.append(e)
     name = "predict_cov9"
     args = ["P"] + [str(x) for x in A] + ["s0", "s1", "s2", "u0", "u1", "u2", "qd", "qb", "qk"]
-    lines = ["", "", "@njit(**_NB)", f"def {name}({', '.join(args)}):",
-             '    """Predicted 9-state covariance, F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]."""',
-             f"    ({', '.join(PNAMES9)}) = P"]
+    lines = (["", "", "@njit(**_NB)"] + wrap(f"def {name}(", args, "):", indent="")
+             + ['    """Predicted 9-state covariance, F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]."""']
+             + wrap("(", PNAMES9, ") = P"))
     lines += [f"    y{i}{j} = {code(Y[i, j])}" for i in range(3) for j in range(9)]
     lines += [f"    z{i}{j} = {code(sp.expand(Z[i, j]))}" for i in range(3) for j in range(9)]
-    lines.append(f"    return ({', '.join(code(e) for e in out)},)")
+    lines += ret([code(e) for e in out], 9)
     parts.append("\n".join(lines))
     check = [sp.expand(e.subs({zsym[a, b]: Z[a, b] for a in range(3) for b in range(9)})
                        .subs({ysym[a, b]: Y[a, b] for a in range(3) for b in range(9)}) - Pp[i, j])
@@ -169,7 +197,8 @@ def nine_states() -> list[str]:
     return parts
 
 
-def main() -> None:
+def generate() -> str:
+    """The text of _ekf.py."""
     P = sym_P()
     c = sp.Matrix(sp.symbols("c0 c1 c2"))
     w = sp.Matrix(sp.symbols("w0 w1 w2"))
@@ -266,9 +295,27 @@ def main() -> None:
             'upper triangle, p00 ... p88 row by row, and K, M are 9x3.\n"""\n\n'
             "from numba import njit\n\n"
             '_NB = dict(cache=True, nogil=True, error_model="numpy", inline="always")\n')
-    OUT.write_text(head + "\n".join(parts) + "\n")
+    return head + "\n".join(parts) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Generate (or --check) src/dcmimu/_kernels/_ekf.py.")
+    ap.add_argument("--check", action="store_true",
+                    help="exit 1 if the file differs from what the equations generate; write nothing")
+    args = ap.parse_args(argv)
+    text = generate()
+    if args.check:
+        if OUT.read_text() != text:
+            print(f"{OUT} is out of date: run python tools/gen_kernel.py")
+            return 1
+        print(f"{OUT} matches the equations")
+        return 0
+    OUT.write_text(text)
     print(f"wrote {OUT}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
