@@ -134,10 +134,7 @@ def test_jacobian_matches_finite_differences():
     A = rng.normal(size=(6, 6))
     P0 = A @ A.T
     f1 = DCMIMU(Params.paper().replace(q_dcm2=1e-30, q_bias2=1e-30), init="params")
-    raw = f1.get_state().raw.copy()
-    raw[:6] = x
-    raw[6:42] = P0.ravel()
-    f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=raw))
+    f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=f1.get_state().raw))
     f1.update(w, np.full(3, np.nan), h)
     L = np.linalg.norm(f(x)[:3])
     J = np.eye(6)
@@ -169,17 +166,14 @@ def test_exact_prediction_jacobian_matches_finite_differences():
     A = rng.normal(size=(6, 6))
     P0 = A @ A.T
     f1 = DCMIMU(Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, acc_lowpass_s=0.0, rest_gyr_thresh=0.0), init="params")
-    raw = f1.get_state().raw.copy()
-    raw[:6] = x
-    raw[6:42] = P0.ravel()
-    f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=raw))
+    f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=f1.get_state().raw))
     f1.update(w, np.full(3, np.nan), h)
     cc = f(x)[:3]
     J = np.eye(6)
     J[:3, :3] -= np.outer(cc, cc)  # |c-| = 1 exactly, so the projection is I - c c^T
     expect = J @ (Fd @ P0 @ Fd.T) @ J.T
     # the bias block of F is -h [c_mid]x, first order in h: agreement to O(h^2 |w|)
-    assert np.allclose(f1.cov, expect, rtol=1e-3, atol=1e-3 * np.abs(expect).max())
+    assert np.allclose(f1.cov[:6, :6], expect, rtol=1e-3, atol=1e-3 * np.abs(expect).max())
     assert np.allclose(f1.dcm, cc, atol=1e-12)
 
 
@@ -372,16 +366,16 @@ def test_coupled_update_matches_matrix_form():
     r = 0.3
     H = np.hstack([np.eye(3), G])
     tri = tuple(P[i, j] for i in range(6) for j in range(i, 6))
-    M = _ekf.cross_lp(tri, *G.ravel())
+    M = _into(_ekf.cross_lp, 18, np.array(tri), *G.ravel())
     assert np.allclose(np.reshape(M, (6, 3)), P @ H.T, atol=1e-12)
     S = H @ P @ H.T + r * np.eye(3)
     E = _ekf.innov_lp(M, *G.ravel())
     assert np.allclose([E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r], S[np.triu_indices(3)], atol=1e-12)
     Si = np.linalg.inv(S)
-    K = _ekf.gain_lp(M, *Si[np.triu_indices(3)])
+    K = _into(_ekf.gain_lp, 18, M, *Si[np.triu_indices(3)])
     Km = P @ H.T @ Si
     assert np.allclose(np.reshape(K, (6, 3)), Km, atol=1e-12)
-    Pn = _ekf.update_cov_lp(tri, K, M)
+    Pn = _inplace(_ekf.update_cov_lp, tri, K, M)
     Pm = (np.eye(6) - Km @ H) @ P
     assert np.allclose(Pn, Pm[np.triu_indices(6)], atol=1e-12)
 
@@ -441,18 +435,18 @@ def test_bias_variance_rises_when_motion_resumes():
     for _ in range(500):  # 5 s at 100 Hz: rest is detected after 1.5 s
         f.update(still, acc, 0.01)
     assert f.get_state().raw[dcmimu._kernels.dcm.I_REST] == 1.0
-    before = np.diag(f.cov)[3:].copy()
+    before = np.diag(f.cov)[3:6].copy()
     f.update(still + np.radians([40.0, 0.0, 0.0]), acc + [0.0, 2.0, 0.0], 0.01)  # a jolt: rest ends
     assert f.get_state().raw[dcmimu._kernels.dcm.I_REST] == 0.0
-    grow = np.diag(f.cov)[3:] - before
+    grow = np.diag(f.cov)[3:6] - before
     q = 0.01 * p.q_bias2  # the step's own process noise
     assert np.allclose(grow, p.motion_bias_std**2 + q, rtol=0.05)
     g = DCMIMU(p.replace(motion_bias_std=0.0))
     for _ in range(500):
         g.update(still, acc, 0.01)
-    b0 = np.diag(g.cov)[3:].copy()
+    b0 = np.diag(g.cov)[3:6].copy()
     g.update(still + np.radians([40.0, 0.0, 0.0]), acc + [0.0, 2.0, 0.0], 0.01)
-    assert np.all(np.diag(g.cov)[3:] - b0 < 0.1 * p.motion_bias_std**2)
+    assert np.all(np.diag(g.cov)[3:6] - b0 < 0.1 * p.motion_bias_std**2)
 
 
 def _rest_motion_rest_motion(rate=100.0, offset=(0.08, -0.06, 0.05), seed=0):
@@ -550,7 +544,7 @@ def test_prediction_record_includes_what_motion_resuming_adds():
     for scale_std in (0.005, 0.0):
         p = Params(gyr_scale_std=scale_std)
         f = DCMIMU(p)
-        f._buf[K.ST_LEN + 18] = 1.0  # record predictions, as the smoother does
+        f._cfg[K.C_RECORD] = 1.0  # record predictions, as the smoother does
         seen = shifted = 0
         for k in range(len(gyr)):
             was_rest = f.get_state().raw[K.I_REST]
@@ -558,12 +552,10 @@ def test_prediction_record_includes_what_motion_resuming_adds():
             raw = f.get_state().raw
             if was_rest == 1.0 and raw[K.I_REST] == 0.0:
                 seen += 1
-                if scale_std > 0:
-                    rec_b = raw[K.I_REC9 + 3:K.I_REC9 + 6]
-                    rec_var = raw[K.I_REC9 + 9 + np.array([24, 30, 35])]
-                else:
-                    rec_b = raw[K.I_REC + 3:K.I_REC + 6]
-                    rec_var = raw[K.I_REC + 6 + np.array([15, 18, 20])]
+                n = 9 if scale_std > 0 else 6
+                # the record holds x- (n), then the upper triangle of P-
+                rec_b = raw[K.I_REC + K.I_B:K.I_REC + K.I_B + 3]
+                rec_var = raw[K.I_REC + n + np.array([K.tri(i, i, n) for i in range(3, 6)])]
                 # the recorded bias variance already holds motion_bias_std^2 (it is far larger
                 # than what a single step's update can remove)
                 assert np.all(rec_var > p.motion_bias_std ** 2)
@@ -578,6 +570,20 @@ def test_prediction_record_includes_what_motion_resuming_adds():
 
 
 # ---- gyroscope scale-error states (Params.gyr_scale_std > 0: x = (c, b, k), rate (1 - k)(g - b))
+
+def _into(fn, size, *args):
+    """Call a generated function that writes its result into an output array (the last argument)."""
+    out = np.empty(size)
+    fn(*args, out)
+    return out
+
+
+def _inplace(fn, tri, *args):
+    """Call a generated function that updates the covariance triangle in place; return it."""
+    P = np.array(tri, dtype=float)
+    fn(P, *args)
+    return P
+
 
 def _tri9(P):
     return tuple(P[i, j] for i in range(9) for j in range(i, 9))
@@ -608,35 +614,35 @@ def test_nine_state_algebra_matches_matrix_form():
     F[:3, 3:6] = -_skew(s)
     F[:3, 6:] = -_skew(s) @ np.diag(u)
     expect = F @ P @ F.T + np.diag([qd] * 3 + [qb] * 3 + [qk] * 3)
-    got = _ekf.predict_cov9(tri, *A.ravel(), *s, *u, qd, qb, qk)
+    got = _inplace(_ekf.predict_cov9, tri, *A.ravel(), *s, *u, qd, qb, qk)
     assert np.allclose(_full9(got), expect, atol=1e-12 * np.abs(expect).max())
     # accelerometer update with H = [I G Gk]
     G, Gk, r = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), 0.4
     H = np.hstack([np.eye(3), G, Gk])
-    M = _ekf.cross9(tri, *G.ravel(), *Gk.ravel())
+    M = _into(_ekf.cross9, 27, np.array(tri), *G.ravel(), *Gk.ravel())
     assert np.allclose(np.reshape(M, (9, 3)), P @ H.T, atol=1e-12)
     S = H @ P @ H.T + r * np.eye(3)
     E = _ekf.innov9(M, *G.ravel(), *Gk.ravel())
     assert np.allclose(np.array(E) + r * np.array([1, 0, 0, 1, 0, 1]), S[np.triu_indices(3)], atol=1e-10)
     Si = np.linalg.inv(S)
-    K = _ekf.gain9(M, *Si[np.triu_indices(3)])
+    K = _into(_ekf.gain9, 27, M, *Si[np.triu_indices(3)])
     Km = P @ H.T @ Si
     assert np.allclose(np.reshape(K, (9, 3)), Km, atol=1e-12)
-    assert np.allclose(_full9(_ekf.update_cov9(tri, K, M)), (np.eye(9) - Km @ H) @ P, atol=1e-10)
+    assert np.allclose(_full9(_inplace(_ekf.update_cov9, tri, K, M)), (np.eye(9) - Km @ H) @ P, atol=1e-10)
     # zero-rate update of the bias, H = [0 I 0]
     Hb = np.hstack([np.zeros((3, 3)), np.eye(3), np.zeros((3, 3))])
     Sb = np.linalg.inv(Hb @ P @ Hb.T + r * np.eye(3))
-    Kb = _ekf.gain_bias9(tri, *Sb[np.triu_indices(3)])
+    Kb = _into(_ekf.gain_bias9, 27, np.array(tri), *Sb[np.triu_indices(3)])
     Kbm = P @ Hb.T @ Sb
     assert np.allclose(np.reshape(Kb, (9, 3)), Kbm, atol=1e-12)
-    assert np.allclose(_full9(_ekf.update_cov_bias9(tri, Kb)), (np.eye(9) - Kbm @ Hb) @ P, atol=1e-10)
+    assert np.allclose(_full9(_inplace(_ekf.update_cov_bias9, tri, Kb)), (np.eye(9) - Kbm @ Hb) @ P, atol=1e-10)
     # projection onto |c| = 1
     c = rng.normal(size=3)
     L = np.linalg.norm(c)
     uu = c / L
     J = np.eye(9)
     J[:3, :3] = (np.eye(3) - np.outer(uu, uu)) / L
-    assert np.allclose(_full9(_ekf.project_cov9(tri, *uu, L)), J @ P @ J.T, atol=1e-12)
+    assert np.allclose(_full9(_inplace(_ekf.project_cov9, tri, *uu, L)), J @ P @ J.T, atol=1e-12)
 
 
 def test_scale_jacobian_matches_finite_differences():
@@ -662,21 +668,16 @@ def test_scale_jacobian_matches_finite_differences():
     P0 = X @ X.T * 1e-3
     p = Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, acc_lowpass_s=0.0, rest_gyr_thresh=0.0)
     filt = DCMIMU(p, init="params")
-    raw = filt.get_state().raw.copy()
-    raw[:6] = x[:6]
-    raw[K.I_K:K.I_K + 3] = k
-    raw[K.I_P9:K.I_P9 + 45] = _tri9(P0)
-    raw[K.I_KON] = 1.0
-    filt.set_state(dcmimu.FilterState(x=x[:6], P=P0[:6, :6], yaw=0.0, raw=raw))
+    filt.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=filt.get_state().raw))
     filt.update(g, np.full(3, np.nan), h)
     cc = f(x)[:3]
     J = np.eye(9)
     J[:3, :3] -= np.outer(cc, cc)
     expect = J @ (Fd @ P0 @ Fd.T) @ J.T
-    got = _full9(filt.get_state().raw[K.I_P9:K.I_P9 + 45])
+    got = filt.cov
     # the bias and scale blocks of F are first order in h about the middle of the step
     assert np.allclose(got, expect, rtol=1e-3, atol=1e-3 * np.abs(expect).max())
-    assert np.allclose(filt.cov, got[:6, :6], atol=1e-15)  # the (c, b) block is mirrored
+    assert np.array_equal(filt.get_state().P, got) and got.shape == (9, 9)  # one covariance of all nine states
     assert np.allclose(filt.dcm, cc, atol=1e-12)
 
 
@@ -688,7 +689,8 @@ def test_tiny_scale_prior_reproduces_the_six_state_filter():
     nine = estimate(gyr, acc, dt=dt, params=Params(gyr_scale_std=1e-9), cov=True)
     assert six.gyr_scale is None and np.abs(nine.gyr_scale).max() < 1e-12
     assert np.abs(nine.dcm - six.dcm).max() < 1e-9 and np.abs(nine.bias - six.bias).max() < 1e-9
-    assert np.abs(nine.cov - six.cov).max() < 1e-9 * np.abs(six.cov).max()
+    assert nine.cov.shape[1:] == (9, 9) and six.cov.shape[1:] == (6, 6)
+    assert np.abs(nine.cov[:, :6, :6] - six.cov).max() < 1e-9 * np.abs(six.cov).max()
 
 
 def test_scale_errors_are_learnt_in_motion():
@@ -706,7 +708,7 @@ def test_scale_errors_are_learnt_in_motion():
         f.update(gyr[i], a[i], dt[i])
         err[i] = np.arccos(min(1.0, abs(f.dcm @ cs[i])))
         if i % 4000 == 3999:
-            P9 = _full9(f.get_state().raw[K.I_P9:K.I_P9 + 45])
+            P9 = f.cov
             assert np.linalg.eigvalsh(P9).min() > -1e-15
     k = f.gyr_scale
     assert np.all(np.abs(k - scale) < 0.3 * np.abs(scale)), k

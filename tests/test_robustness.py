@@ -61,11 +61,8 @@ def test_two_hours_at_rest_keep_P_bounded():
         assert np.array_equal(P, P.T) and np.linalg.eigvalsh(P).min() > -1e-15
         assert np.allclose(f.bias, res.bias[-1], rtol=0, atol=1e-15)
         if params.gyr_scale_std > 0:  # at rest the scale errors are unobservable: they stay put
-            from dcmimu._kernels import dcm as K
-            raw = f.get_state().raw
-            P9 = np.zeros((9, 9))
-            P9[np.triu_indices(9)] = raw[K.I_P9:K.I_P9 + 45]
-            P9 = P9 + np.triu(P9, 1).T
+            P9 = f.cov
+            assert P9.shape == (9, 9)
             assert np.linalg.eigvalsh(P9).min() > -1e-15
             assert np.all(np.sqrt(np.diag(P9)[6:]) <= params.gyr_scale_std * (1 + 1e-9))
             assert np.abs(f.gyr_scale).max() < 1e-3

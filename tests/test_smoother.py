@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from dcmimu import Params, estimate
+from dcmimu._kernels import dcm as K
 from dcmimu._kernels import smoother as _sm
 from dcmimu.experiments.metrics import rmse
 from dcmimu.filter import _config, _initial_state, prepare_inputs
@@ -30,7 +31,7 @@ def test_smoother_beats_filter_on_simulated_motion(sim):
 def test_backward_pass_matches_plain_numpy_rts(sim, params):
     n = 1500
     params, cfg = _config(params, "accel")
-    cfg[18] = 1.0
+    cfg[K.C_RECORD] = 1.0
     N, T, nf = _sm.record_shapes(cfg)
     assert N == (9 if params.gyr_scale_std > 0 else 6)
     g, a, h = prepare_inputs(sim.gyr[:n], sim.acc[:n], t=sim.t[:n])
@@ -66,7 +67,7 @@ def test_backward_pass_matches_plain_numpy_rts(sim, params):
     ref = np.array(out[::-1])
     res = estimate(sim.gyr[:n], sim.acc[:n], t=sim.t[:n], params=params, smooth=True, cov=True)
     assert np.allclose(res.dcm, ref[:, :3], atol=1e-10) and np.allclose(res.bias, ref[:, 3:6], atol=1e-10)
-    assert np.allclose(res.cov[0], Ps[:6, :6], rtol=1e-6, atol=1e-14)
+    assert res.cov.shape[1:] == (N, N) and np.allclose(res.cov[0], Ps, rtol=1e-6, atol=1e-14)
     assert np.linalg.eigvalsh(res.cov).min() > -1e-12
     if N == 9:
         assert np.allclose(res.gyr_scale, ref[-1, 6:], atol=1e-12)

@@ -74,19 +74,37 @@ def ret(outs: list[str], n: int) -> list[str]:
     return ["    return ("] + body + ["    )"]
 
 
-def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6) -> str:
-    """One numba function; argument "P" stands for the 21 entries (45 with n = 9), "K" and
-    "M" for 18 (6x3, row-major; 27 with n = 9)."""
+def store(arr: str, outs: list[str], n: int) -> list[str]:
+    """The results written into the array ``arr``, one a line with what it is."""
+    lab = labels(len(outs), n)
+    return [f"    {arr}[{k}] = {o}" + (f"  # {lb}" if lb else "") for k, (o, lb) in enumerate(zip(outs, lab))]
+
+
+def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6, out: str = "") -> str:
+    """One numba function. The arrays "P" (the upper triangle of the covariance, 21 entries or
+    45 with n = 9), "K" and "M" (6x3 or 9x3, row-major) are read into locals first; the results
+    are returned as a tuple (``out`` = ""), or written into P in place (``out`` = "P": every
+    input has been read before the first write), or into the output array K or M appended to
+    the arguments."""
     reps, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
-    lines = ["", "", "@njit(**_NB)"] + wrap(f"def {name}(", args, "):", indent="") + [f'    """{doc}"""']
-    pn, kn, mn = (PNAMES, KNAMES, MNAMES) if n == 6 else (PNAMES9, KNAMES9, MNAMES9)
-    for arg, names in (("P", pn), ("K", kn), ("M", mn)):
-        if arg in args:
-            lines += wrap("(", names, f") = {arg}")
+    sig = args + ([out] if out and out not in args else [])
+    lines = ["", "", "@njit(**_NB)"] + wrap(f"def {name}(", sig, "):", indent="") + [f'    """{doc}"""']
+    lines += unpack(args, n)
     for s, e in reps:
         lines.append(f"    {s} = {code(e)}")
-    lines += ret([code(e) for e in red], n)
+    exprs = [code(e) for e in red]
+    lines += store(out, exprs, n) if out else ret(exprs, n)
     return "\n".join(lines)
+
+
+def unpack(args: list[str], n: int) -> list[str]:
+    """Locals p00.., k00.., m00.. read from the array arguments P, K, M."""
+    pn, kn, mn = (PNAMES, KNAMES, MNAMES) if n == 6 else (PNAMES9, KNAMES9, MNAMES9)
+    lines = []
+    for arg, names in (("P", pn), ("K", kn), ("M", mn)):
+        if arg in args:
+            lines += [f"    {nm} = {arg}[{k}]" for k, nm in enumerate(names)]
+    return lines
 
 
 def sym_inv3() -> tuple:
@@ -109,10 +127,10 @@ def emit_projection(P: sp.Matrix, name: str, doc: str, n: int) -> str:
     Pj[0:3, 3:n] = (Pcx - u * (u.T * Pcx)) / L
     v_expr = Pcc * u
     idx = IDX if n == 6 else IDX9
-    body = emit(name, ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in idx], doc, n)
+    body = emit(name, ["P", "u0", "u1", "u2", "L"], [Pj[i, j] for i, j in idx], doc, n, out="P")
     pre = [f"    v{k} = {code(v_expr[k])}" for k in range(3)] + ["    al = u0 * v0 + u1 * v1 + u2 * v2"]
     lines = body.split("\n")
-    at = next(i for i, ln in enumerate(lines) if ln.endswith(") = P"))
+    at = max(i for i, ln in enumerate(lines) if ln.startswith("    p") and "= P[" in ln)
     return "\n".join(lines[:at + 1] + pre + lines[at + 1:])
 
 
@@ -152,11 +170,11 @@ def nine_states() -> list[str]:
     name = "predict_cov9"
     args = ["P"] + [str(x) for x in A] + ["s0", "s1", "s2", "u0", "u1", "u2", "qd", "qb", "qk"]
     lines = (["", "", "@njit(**_NB)"] + wrap(f"def {name}(", args, "):", indent="")
-             + ['    """Predicted 9-state covariance, F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]."""']
-             + wrap("(", PNAMES9, ") = P"))
+             + ['    """Predicted 9-state covariance (in place), F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]."""']
+             + unpack(["P"], 9))
     lines += [f"    y{i}{j} = {code(Y[i, j])}" for i in range(3) for j in range(9)]
     lines += [f"    z{i}{j} = {code(sp.expand(Z[i, j]))}" for i in range(3) for j in range(9)]
-    lines += ret([code(e) for e in out], 9)
+    lines += store("P", [code(e) for e in out], 9)
     parts.append("\n".join(lines))
     check = [sp.expand(e.subs({zsym[a, b]: Z[a, b] for a in range(3) for b in range(9)})
                        .subs({ysym[a, b]: Y[a, b] for a in range(3) for b in range(9)}) - Pp[i, j])
@@ -165,11 +183,11 @@ def nine_states() -> list[str]:
     # zero-rate update of the bias, H = [0 I 0]
     Kb = P[:, 3:6] * Si
     parts.append(emit("gain_bias9", ["P"] + list(map(str, si)), [Kb[i, j] for i in range(9) for j in range(3)],
-                      "Gain for a direct bias measurement (H = [0 I 0]): K = P[:, 3:6] S^-1, row-major.", 9))
+                      "Gain for a direct bias measurement (H = [0 I 0]): K = P[:, 3:6] S^-1, row-major.", 9, out="K"))
     K = sp.Matrix(9, 3, sp.symbols(" ".join(KNAMES9)))
     upd_b = P - K * P[3:6, :]
     parts.append(emit("update_cov_bias9", ["P", "K"], [upd_b[i, j] for i, j in IDX9],
-                      "Standard-form update P = (I - K H) P for H = [0 I 0] (upper triangle).", 9))
+                      "Standard-form update P = (I - K H) P for H = [0 I 0] (upper triangle).", 9, out="P"))
     # accelerometer update, H = [I G Gk] (G = Gk = 0: the raw sample, H = [I 0 0])
     G = sp.Matrix(3, 3, sp.symbols("g00 g01 g02 g10 g11 g12 g20 g21 g22"))
     Gk = sp.Matrix(3, 3, sp.symbols("h00 h01 h02 h10 h11 h12 h20 h21 h22"))
@@ -180,17 +198,17 @@ def nine_states() -> list[str]:
     gn = [str(x) for x in G] + [str(x) for x in Gk]
     PHt = P * H.T
     parts.append(emit("cross9", ["P"] + gn, [PHt[i, j] for i in range(9) for j in range(3)],
-                      "M = P H^T for H = [I G Gk], row-major (27 values).", 9))
+                      "M = P H^T for H = [I G Gk], row-major (27 values).", 9, out="M"))
     M = sp.Matrix(9, 3, sp.symbols(" ".join(MNAMES9)))
     HM = M[0:3, :] + G * M[3:6, :] + Gk * M[6:9, :]
     parts.append(emit("innov9", ["M"] + gn, [HM[i, j] for i in range(3) for j in range(i, 3)],
                       "H P H^T = M[0:3] + G M[3:6] + Gk M[6:9] (upper triangle); add r I for S.", 9))
     Kl = M * Si
     parts.append(emit("gain9", ["M"] + list(map(str, si)), [Kl[i, j] for i in range(9) for j in range(3)],
-                      "Kalman gain K = M S^-1, row-major (27 values).", 9))
+                      "Kalman gain K = M S^-1, row-major (27 values).", 9, out="K"))
     upd_l = P - K * M.T
     parts.append(emit("update_cov9", ["P", "K", "M"], [upd_l[i, j] for i, j in IDX9],
-                      "Standard-form update P = P - K M^T (upper triangle).", 9))
+                      "Standard-form update P = P - K M^T (upper triangle).", 9, out="P"))
     # projection onto |c| = 1, J = blockdiag((I - u u^T) / L, I, I)
     parts.append(emit_projection(P, "project_cov9",
                                  "Covariance after normalising c: J P J^T, J = blockdiag((I - u u^T)/L, I, I).", 9))
@@ -213,7 +231,7 @@ def generate() -> str:
     Pp += sp.diag(qd, qd, qd, qb, qb, qb)
     parts.append(emit("predict_cov", ["P", "c0", "c1", "c2", "w0", "w1", "w2", "h", "qd", "qb"],
                       [Pp[i, j] for i, j in IDX],
-                      "Predicted covariance (upper triangle) from P, c, bias-corrected rate w, h, Q diagonal."))
+                      "Predicted covariance (upper triangle) from P, c, bias-corrected rate w, h, Q diagonal.", out="P"))
 
     # general prediction (exact rotation): F = [[A, -[s]x], [0, I]] with A the 3x3 transition of c
     # (row-major a00..a22) and s = h * c_bar;  P- = F P F^T + diag(qd, qd, qd, qb, qb, qb)
@@ -226,25 +244,25 @@ def generate() -> str:
     Pp += sp.diag(qd, qd, qd, qb, qb, qb)
     parts.append(emit("predict_cov_rot", ["P"] + [str(x) for x in A] + ["s0", "s1", "s2", "qd", "qb"],
                       [Pp[i, j] for i, j in IDX],
-                      "Predicted covariance for F = [[A, -[s]x], [0, I]] (A row-major, s = h c), Q diagonal."))
+                      "Predicted covariance for F = [[A, -[s]x], [0, I]] (A row-major, s = h c), Q diagonal.", out="P"))
 
     # zero-rate update of the bias at rest: measurement of b, H = [0 I]
     si, Si = sym_inv3()
     Kb = P[:, 3:6] * Si
     parts.append(emit("gain_bias", ["P"] + list(map(str, si)), [Kb[i, j] for i in range(6) for j in range(3)],
-                      "Gain for a direct bias measurement (H = [0 I]): K = P[:, 3:6] S^-1, row-major."))
+                      "Gain for a direct bias measurement (H = [0 I]): K = P[:, 3:6] S^-1, row-major.", out="K"))
     ks = sp.symbols(" ".join(KNAMES))
     K = sp.Matrix(6, 3, ks)
     KH = sp.zeros(6, 6)
     KH[:, 3:6] = K
     upd_b = (sp.eye(6) - KH) * P
     parts.append(emit("update_cov_bias", ["P", "K"], [upd_b[i, j] for i, j in IDX],
-                      "Standard-form update P = (I - K H) P for H = [0 I] (upper triangle)."))
+                      "Standard-form update P = (I - K H) P for H = [0 I] (upper triangle).", out="P"))
 
     # gain: K = P[:, 0:3] S^-1 with S^-1 given by its 6 upper entries
     Kg = P[:, 0:3] * Si
     parts.append(emit("gain", ["P"] + list(map(str, si)), [Kg[i, j] for i in range(6) for j in range(3)],
-                      "Kalman gain K = P[:, 0:3] S^-1, row-major (18 values)."))
+                      "Kalman gain K = P[:, 0:3] S^-1, row-major (18 values).", out="K"))
 
     # covariance update with K given (H = [I 0])
     ks = sp.symbols(" ".join(KNAMES))
@@ -254,11 +272,11 @@ def generate() -> str:
     IKH = sp.eye(6) - KH
     std = IKH * P
     parts.append(emit("update_cov", ["P", "K"], [std[i, j] for i, j in IDX],
-                      "Standard-form update P = (I - K H) P (upper triangle)."))
+                      "Standard-form update P = (I - K H) P (upper triangle).", out="P"))
     jos = IKH * P * IKH.T + r * K * K.T
     parts.append(emit("update_cov_joseph", ["P", "K", "r"],
                       [jos[i, j] for i, j in IDX],
-                      "Joseph-form update P = (I - K H) P (I - K H)^T + r K K^T (upper triangle)."))
+                      "Joseph-form update P = (I - K H) P (I - K H)^T + r K K^T (upper triangle).", out="P"))
 
     # update through the carried low-pass, whose turning depends on the bias estimate:
     # z/g0 = c + G b + v with G = -S/g0 (S = d m / d b, 3x3 row-major g00..g22), H = [I G]
@@ -270,17 +288,17 @@ def generate() -> str:
     # with M = P H^T (6x3): S = H M + r I = M[0:3] + G M[3:6] + r I, K = M S^-1, P+ = P - K M^T
     PHt = P * H.T
     parts.append(emit("cross_lp", ["P"] + gn, [PHt[i, j] for i in range(6) for j in range(3)],
-                      "M = P H^T for H = [I G], row-major (18 values)."))
+                      "M = P H^T for H = [I G], row-major (18 values).", out="M"))
     M = sp.Matrix(6, 3, sp.symbols(" ".join(MNAMES)))
     HM = M[0:3, :] + G * M[3:6, :]
     parts.append(emit("innov_lp", ["M"] + gn, [HM[i, j] for i in range(3) for j in range(i, 3)],
                       "H P H^T = M[0:3] + G M[3:6] (upper triangle, 6 values); add r I for S."))
     Kl = M * Si
     parts.append(emit("gain_lp", ["M"] + list(map(str, si)), [Kl[i, j] for i in range(6) for j in range(3)],
-                      "Kalman gain K = M S^-1, row-major (18 values)."))
+                      "Kalman gain K = M S^-1, row-major (18 values).", out="K"))
     upd_l = P - K * M.T
     parts.append(emit("update_cov_lp", ["P", "K", "M"], [upd_l[i, j] for i, j in IDX],
-                      "Standard-form update P = (I - K H) P = P - K M^T (upper triangle)."))
+                      "Standard-form update P = (I - K H) P = P - K M^T (upper triangle).", out="P"))
 
     # projection onto |c| = 1
     parts.append(emit_projection(P, "project_cov",

@@ -93,7 +93,7 @@ def compute(gyr: np.ndarray, acc: np.ndarray, dt: np.ndarray) -> dict[str, np.nd
             res = estimate(gyr, acc, dt=dt, params=params, smooth=smooth, cov=True)
         for f in FIELDS:
             out[f"{name}/{f}"] = np.asarray(getattr(res, f))[::STRIDE]
-        out[f"{name}/cov"] = res.cov[::COV_STRIDE]
+        out[f"{name}/cov"] = res.cov[::COV_STRIDE, :6, :6]
         if res.gyr_scale is not None:
             out[f"{name}/gyr_scale"] = res.gyr_scale
         if not smooth:
@@ -101,8 +101,8 @@ def compute(gyr: np.ndarray, acc: np.ndarray, dt: np.ndarray) -> dict[str, np.nd
             for k in range(gyr.shape[0]):
                 f.update(gyr[k], acc[k], dt[k])
             st = f.get_state()
-            out[f"{name}/final_x"] = st.x
-            out[f"{name}/final_P"] = st.P
+            out[f"{name}/final_x"] = st.x[:6]
+            out[f"{name}/final_P"] = st.P[:6, :6]
             out[f"{name}/final_yaw"] = np.array(st.yaw)
             if f.gyr_scale is not None:
                 out[f"{name}/final_gyr_scale"] = f.gyr_scale

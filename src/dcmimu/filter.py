@@ -50,8 +50,9 @@ class Result:
         0 full step, 1 predict only (accelerometer missing), 2 skipped (gyroscope missing).
     dt : (N,) ndarray
         Sample period used for each row, s.
-    cov : (N, 6, 6) ndarray or None
-        Covariance of (c, b) after each step (``estimate(..., cov=True)``).
+    cov : (N, n, n) ndarray or None
+        Covariance of the filter's states after each step (``estimate(..., cov=True)``):
+        n = 6 for (c, b), n = 9 for (c, b, k) with the scale-error states.
     params : Params
         The parameters of the run.
     gyr_scale : (3,) ndarray or None
@@ -112,7 +113,7 @@ def _config(params: Optional[Params], init: str) -> tuple[Params, np.ndarray]:
     if init not in ("accel", "params"):
         raise InputError(f"init must be 'accel' or 'params', got {init!r}")
     cfg = params.to_array()
-    cfg[9] = 1.0 if init == "accel" else 0.0
+    cfg[_k.C_INIT_ACCEL] = 1.0 if init == "accel" else 0.0
     return params, cfg
 
 
@@ -239,7 +240,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         Start the DCM vector from the first usable accelerometer sample, or from
         ``params.x0``.
     cov : bool
-        Also return the 6×6 covariance of (c, b) for every sample (with the scale-error
+        Also return the covariance of the filter's states for every sample (6×6 of (c, b), or 9×9 with the scale-error
         states on, the (c, b) block of the 9×9 covariance).
     smooth : bool
         Offline: run the Rauch–Tung–Striebel smoother over the filter's results (uses
@@ -271,7 +272,8 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     out_euler = np.empty((n, 3))
     out_q = np.empty((n, 4))
     out_a = np.empty((n, 3))
-    out_P = np.empty((n if cov else 0, 6, 6))
+    n_x = 9 if cfg[_k.C_SCALE_P0] > 0.0 else 6
+    out_P = np.empty((n if cov else 0, n_x, n_x))
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
@@ -288,16 +290,15 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
 
 
 def _scale_of(st: np.ndarray, cfg: np.ndarray) -> Optional[np.ndarray]:
-    return st[_k.I_K:_k.I_K + 3].copy() if cfg[28] > 0.0 else None
+    return st[_k.I_K:_k.I_K + 3].copy() if cfg[_k.C_SCALE_P0] > 0.0 else None
 
 
 def _full_cov(st: np.ndarray, cfg: np.ndarray) -> np.ndarray:
     """The covariance of all the filter's states: 6x6 (c, b), or 9x9 (c, b, k) with scale states."""
-    if cfg[28] > 0.0 and st[_k.I_KON] != 0.0:
-        P = np.zeros((9, 9))
-        P[np.triu_indices(9)] = st[_k.I_P9:_k.I_P9 + 45]
-        return P + np.triu(P, 1).T
-    return st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy()
+    n = 9 if st[_k.I_NINE] != 0.0 else 6
+    P = np.zeros((n, n))
+    P[np.triu_indices(n)] = st[_k.I_P:_k.I_P + n * (n + 1) // 2]
+    return P + np.triu(P, 1).T
 
 
 def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
@@ -305,7 +306,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     filter's states, scale errors included)."""
     n = g.shape[0]
     cfg = cfg.copy()
-    cfg[18] = 1.0  # record the predictions
+    cfg[_k.C_RECORD] = 1.0  # record the predictions
     N, T, nf = _sm.record_shapes(cfg)
     xm = np.empty((n, N))
     Pm = np.empty((n, T))
@@ -333,7 +334,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     return Result(
         quat=q, roll=euler[:, 0], pitch=euler[:, 1], yaw=euler[:, 2], bias=xs[:, 3:6],
         bias_std=np.sqrt(np.maximum(pd[:, 3:6], 0.0)), acc_ng=acc_ng, dcm=xs[:, :3], status=status,
-        dt=h, cov=Ps[:, :6, :6] if cov else None, params=params,
+        dt=h, cov=Ps if cov else None, params=params,
         gyr_scale=xs[-1, 6:9].copy() if N == 9 else None,
     )
 
@@ -342,8 +343,8 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
 class FilterState:
     """A snapshot of :class:`DCMIMU` (see :meth:`DCMIMU.get_state`)."""
 
-    x: np.ndarray        #: (6,) DCM vector and bias (rad/s)
-    P: np.ndarray        #: (6, 6) covariance
+    x: np.ndarray        #: (n,) DCM vector, bias (rad/s) and, n = 9, the gyroscope scale errors
+    P: np.ndarray        #: (n, n) covariance of x
     yaw: float           #: relative yaw, rad
     raw: np.ndarray      #: the full kernel state vector (internal layout)
 
@@ -418,12 +419,12 @@ class DCMIMU:
     @property
     def dcm(self) -> np.ndarray:
         """DCM vector c (gravity direction in the sensor frame)."""
-        return self._st[0:3].copy()
+        return self._st[_k.I_C:_k.I_C + 3].copy()
 
     @property
     def bias(self) -> np.ndarray:
         """Gyroscope bias estimate, rad/s."""
-        return self._st[3:6].copy()
+        return self._st[_k.I_B:_k.I_B + 3].copy()
 
     @property
     def gyr_scale(self) -> Optional[np.ndarray]:
@@ -434,13 +435,14 @@ class DCMIMU:
     @property
     def bias_std(self) -> np.ndarray:
         """Standard deviation of the bias estimate, rad/s."""
-        d = self._st[_k.I_P:_k.I_P + 36:7][3:6]
+        d = np.diagonal(_full_cov(self._st, self._cfg))[3:6]
         return np.sqrt(np.maximum(d, 0.0))
 
     @property
     def cov(self) -> np.ndarray:
-        """6×6 covariance of (c, b) (with scale-error states, that block of the 9×9 one)."""
-        return self._st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy()
+        """Covariance of the filter's states: 6×6 of (c, b), or 9×9 of (c, b, k) once the
+        scale-error states are on."""
+        return _full_cov(self._st, self._cfg)
 
     @property
     def acc_ng(self) -> np.ndarray:
@@ -450,12 +452,13 @@ class DCMIMU:
     @property
     def roll(self) -> float:
         """Roll, rad."""
-        return math.atan2(self._st[1], self._st[2])
+        c = self._st[_k.I_C:_k.I_C + 3]
+        return math.atan2(c[1], c[2])
 
     @property
     def pitch(self) -> float:
         """Pitch, rad."""
-        return math.asin(min(1.0, max(-1.0, -self._st[0])))
+        return math.asin(min(1.0, max(-1.0, -self._st[_k.I_C])))
 
     @property
     def yaw(self) -> float:
@@ -467,7 +470,7 @@ class DCMIMU:
         """Quaternion (w, x, y, z), sensor → navigation."""
         st = self._st
         q = np.empty(4)
-        _k.quat_from_state(st[0], st[1], st[2], st[_k.I_CY], st[_k.I_SY], q)
+        _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], q)
         return q
 
     @property
@@ -478,12 +481,25 @@ class DCMIMU:
     def get_state(self) -> FilterState:
         """A copy of the filter state."""
         st = self._st.copy()
-        return FilterState(x=st[0:6].copy(), P=st[_k.I_P:_k.I_P + 36].reshape(6, 6).copy(),
+        P = _full_cov(st, self._cfg)
+        return FilterState(x=st[_k.I_C:_k.I_C + P.shape[0]].copy(), P=P,
                            yaw=float(st[_k.I_YAW]), raw=st)
 
     def set_state(self, state: FilterState) -> None:
-        """Restore a state from :meth:`get_state`."""
-        raw = np.asarray(state.raw, dtype=np.float64)
+        """Restore a state from :meth:`get_state`; ``state.x`` and ``state.P`` are written over
+        what ``state.raw`` holds for them (6 states, or 9 with the scale errors)."""
+        raw = np.array(state.raw, dtype=np.float64)
         if raw.shape != (_k.ST_LEN,):
             raise InputError(f"state.raw must have {_k.ST_LEN} entries, got shape {raw.shape}")
+        x = np.asarray(state.x, dtype=np.float64)
+        P = np.asarray(state.P, dtype=np.float64)
+        n = x.shape[0] if x.ndim == 1 else 0
+        if n not in (6, 9) or P.shape != (n, n):
+            raise InputError(f"state.x must have 6 or 9 entries and state.P be square to match; "
+                             f"got shapes {x.shape} and {P.shape}")
+        if n == 9 and self._cfg[_k.C_SCALE_P0] <= 0.0:
+            raise InputError("a 9-state state (with scale errors) needs Params.gyr_scale_std > 0")
+        raw[_k.I_C:_k.I_C + n] = x
+        raw[_k.I_NINE] = 1.0 if n == 9 else 0.0
+        raw[_k.I_P:_k.I_P + n * (n + 1) // 2] = P[np.triu_indices(n)]
         self._st[:] = raw

@@ -9,7 +9,7 @@ from typing import Literal
 
 import numpy as np
 
-from dcmimu._kernels import dcm as _k
+from dcmimu._kernels import layout as _layout
 
 YawMethod = Literal["published", "row"]
 Prediction = Literal["first_order", "exact"]
@@ -273,38 +273,6 @@ class Params:
         return dataclasses.replace(self, **changes)
 
     def to_array(self) -> np.ndarray:
-        """The kernel's configuration vector (internal)."""
-        cfg = np.zeros(_k.CFG_LEN)
-        cfg[0] = self.g0
-        cfg[1] = self.q_dcm2
-        cfg[2] = self.q_bias2
-        cfg[3] = self.r_acc2
-        cfg[4] = self.r_a2
-        cfg[5] = self.s_clamp
-        cfg[6] = self.p_increment
-        cfg[7] = 1.0 if self.joseph else 0.0
-        cfg[8] = 0.0 if self.yaw_method == "published" else 1.0
-        cfg[10] = 1.0 if self.prediction == "exact" else 0.0
-        cfg[11] = 1.0 if self.rate_independent else 0.0
-        cfg[12] = self.acc_lowpass_s
-        cfg[13] = self.rest_gyr_thresh
-        cfg[14] = self.rest_acc_thresh
-        cfg[15] = self.rest_min_s
-        cfg[16] = self.rest_bias_r2
-        cfg[17] = self.rest_lowpass_s
-        cfg[19] = self.q_scale2
-        cfg[20] = self.rest_gate
-        cfg[21] = self.rest_rate_tol
-        cfg[22] = self.rest_acc_drift
-        cfg[23] = self.rest_acc_r2
-        cfg[24] = self.p_dcm2_accel_init
-        cfg[25] = 1.0 if self.lowpass_bias_coupling else 0.0
-        cfg[26] = self.rest_gate_bias_max
-        cfg[27] = self.motion_bias_std ** 2
-        cfg[28] = self.gyr_scale_std ** 2
-        cfg[29] = self.q_gyr_scale2
-        cfg[30] = self.motion_bias_memory_s
-        cfg[31] = self.r_acc2_still
-        cfg[32] = self.r_still_rate
-        cfg[33] = self.r_still_bias_std
-        return cfg
+        """The kernel's configuration vector (internal; its layout is declared in
+        :mod:`dcmimu._kernels.layout`)."""
+        return np.array(_layout.pack(self))

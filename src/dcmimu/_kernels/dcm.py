@@ -2,95 +2,16 @@
 
 Numbers in, numbers out: nothing here imports the rest of the package.
 
-One function, :func:`step`, holds the equations of the filter. The streaming
-entry point :func:`stream_update` and the batch loop :func:`run_batch` both call
-it, so the two paths cannot drift apart.
+:func:`step` advances the filter by one sample as a short sequence of stages (start,
+predict, record, rest detection, rest transitions, carried low-pass, accelerometer variance,
+accelerometer update, zero-rate update, low-pass shift, projection, yaw), each a function
+of its own. The six-state filter (c, b) and the nine-state one with gyroscope scale errors
+(c, b, k) run the same stages; they differ only in which generated covariance algebra
+(:mod:`._ekf`) a stage calls. The streaming entry point :func:`stream_update` and the batch
+loop :func:`run_batch` both call :func:`step`, so the two paths cannot drift apart.
 
-Layouts
--------
-State vector ``st`` (float64, length ``ST_LEN``)::
-
-    [0:3]   c, the DCM vector (gravity direction in the sensor frame)
-    [3:6]   b, gyroscope bias (rad/s)
-    [6:42]  P, 6x6 covariance, row-major
-    [42]    yaw (rad), [43] cos(yaw), [44] sin(yaw)
-    [45:48] first row of the rotation matrix (yaw method "row")
-    [48:51] non-gravitational acceleration a = z - g0 c (m/s^2), NaN if no update
-    [51]    sample time carried over from skipped gyroscope samples (s)
-    [52]    number of skipped gyroscope samples
-    [53]    number of steps taken
-    [54]    1 once the DCM vector has been initialised from the accelerometer
-    [56:59] low-passed accelerometer, carried along by the gyroscope (m/s^2)
-    [59:62] low-passed gyroscope for rest detection (rad/s)
-    [62:65] low-passed accelerometer for rest detection (m/s^2)
-    [65]    time spent at rest so far (s)
-    [66]    1 when the latest step was at rest (zero-rate bias update applied)
-    [67]    1 once the low-pass states have been initialised
-    [68]    weight of data in the carried low-pass, 1 - exp(-t / tau) after t seconds
-    [69:72] cache: the last h and the two low-pass gains 1 - exp(-h / tau) for it
-    [72:111] the latest prediction, written when cfg[18] = 1 (for the smoother):
-            x- (6), upper triangle of P- (21), A (9, row-major) and s (3) of
-            F = [[A, -[s]x], [0, I]]
-    [112:115] rest detection: the accelerometer low-pass when the current still period began
-    [115:117] rest detection: low-passed squared deviations of gyroscope and accelerometer
-    [117]   cache: the gain of that low-pass (time constant cfg[17] / 5)
-    [120:129] S = d m / d b, how the carried low-pass m depends on the bias estimate (3x3, row-major)
-    [129:132] k, gyroscope scale errors (cfg[28] > 0): the rate is w = (1 - k) (g - b)
-    [132:177] the 9-state covariance of (c, b, k), upper triangle row by row (cfg[28] > 0; its
-            (c, b) block is kept in P above as well)
-    [177:186] S_k = d m / d k (3x3, row-major)
-    [186]   1 once the 9-state covariance has been built from P
-    [187:256] the latest prediction of the 9-state filter, written when cfg[18] = 1: x- (9),
-            upper triangle of P- (45), A (9), s (3) and u = g - b (3) of
-            F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]
-    [256:259] the bias estimate when motion last resumed after rest (the rest bias)
-    [259:262] the offset of the bias learnt in the last long-enough motion from that rest bias
-    [262]   1 once that offset has been learnt, [263] time in motion since the last rest (s),
-    [264]   1 once [256:259] holds a rest bias, [265] time at rest since the rest began (s)
-
-Configuration ``cfg`` (float64, length ``CFG_LEN``)::
-
-    [0] g0 (m/s^2)        [1] q_dcm2        [2] q_bias2
-    [3] r_acc2 (m/s^2)^2  [4] r_a2          [5] S diagonal clamp (0 = off)
-    [6] P diagonal increment per step (0 = off)
-    [7] 1 = Joseph-form covariance update, 0 = standard form
-    [8] yaw method: 0 = published (two rows from yaw), 1 = integrate the first row
-    [9] 1 = take c from the first finite, non-zero accelerometer sample (init "accel")
-    [10] prediction: 0 = first order c + h (c x w) (paper), 1 = exact rotation over the step
-    [11] noise scaling: 0 = Q = h^2 q, R per sample (paper); 1 = Q = h q, R = r / h
-    [12] time constant of the carried accelerometer low-pass (s), 0 = off (raw samples)
-    [13] rest detection: gyroscope deviation threshold (rad/s), 0 = off
-    [14] rest detection: accelerometer deviation threshold (m/s^2)
-    [15] rest detection: minimum time at rest (s)
-    [16] zero-rate measurement variance of the bias at rest, (rad/s)^2 (times s with [11] = 1)
-    [17] rest detection low-pass time constant (s)
-    [18] 1 = record the prediction in st[72:111] (used by the smoother)
-    [19] gyroscope scale-error noise: Q_cc += cfg[19] |w|^2 h (with [11] = 1) or |w|^2 h^2
-    [20] rest detection gate: at rest only if every |glp_i - b_i| < cfg[20] sqrt(P_bb,ii + cfg[21]^2)
-         (P_bb,ii capped at cfg[26]^2)
-    [21] rest detection: rate tolerated on top of the bias uncertainty in the gate (rad/s)
-    [22] rest detection: largest drift of the accelerometer low-pass over a still period (m/s^2)
-    [23] accelerometer variance at rest ((m/s^2)^2, times s with [11] = 1): at rest the raw
-         sample is the measurement with this variance; 0 = as in motion
-    [24] variance of the DCM states once c is taken from the accelerometer (init "accel"),
-         0 = keep the initial P
-    [25] 1 = model the carried low-pass's dependence on the bias: track S = d m / d b
-         (S- = A S - h g0 [c_mid]x, then S *= 1 - k with the low-pass gain k), update with
-         H = [I, -S/g0], and move m by S db when the bias estimate changes by db
-    [26] rest detection gate: the bias standard deviation used in the gate is capped at this
-         (rad/s), 0 = no cap
-    [27] variance added to the bias states when motion resumes after rest ((rad/s)^2), 0 = off
-    [28] initial variance of the gyroscope scale errors k (dimensionless); 0 = no scale states
-         (the 6-state filter)
-    [29] scale-error random walk: Q_kk = cfg[29] h (with [11] = 1) or cfg[29] h^2
-    [30] motion-bias memory: when rest begins after at least cfg[30] s of motion, keep the
-         bias learnt in that motion minus the rest bias before it (each axis clipped to
-         3 sqrt(cfg[27])), and add it to the bias when motion next resumes after rest; 0 = off
-    [31] accelerometer variance added while the sensor turns slowly, (m/s^2)^2 (times s with
-         [11] = 1): R += cfg[31] / (1 + |w|^2 / cfg[32]^2); 0 = off
-    [32] the rate (rad/s) at which that extra variance has halved
-    [33] bias standard deviation (rad/s) at which it has halved again: it is multiplied by
-         1 / (1 + mean bias variance / cfg[33]^2); 0 = not faded
+The state ``st`` and configuration ``cfg`` layouts are declared once, in :mod:`.layout`
+(``docs/layout.md``); the method is written out in ``docs/equations.md``.
 """
 
 from __future__ import annotations
@@ -101,260 +22,47 @@ import numpy as np
 from numba import njit
 
 from dcmimu._kernels import _ekf
-
-ST_LEN = 266
-I_KDEV = 117
-CFG_LEN = 34
-
-I_C = 0
-I_B = 3
-I_P = 6
-I_YAW = 42
-I_CY = 43
-I_SY = 44
-I_ROW = 45
-I_ACC = 48
-I_PEND = 51
-I_SKIP = 52
-I_NSTEP = 53
-I_INIT = 54
-I_M = 56
-I_GLP = 59
-I_ALP = 62
-I_REST_T = 65
-I_REST = 66
-I_LPINIT = 67
-I_W = 68
-I_HLAST = 69
-I_KLP = 70
-I_KREST = 71
-I_REC = 72
-REC_LEN = 39
-I_AREF = 112
-I_DEV = 115
-I_SLP = 120
-I_K = 129
-I_P9 = 132
-I_SK = 177
-I_KON = 186
-I_REC9 = 187
-REC9_LEN = 69
-I_BSTART = 256
-I_DOFF = 259
-I_DVALID = 262
-I_MOVE_T = 263
-I_BVALID = 264
-I_RESTDUR = 265
+from dcmimu._kernels.layout import *  # noqa: F403 (the I_* and C_* slot constants)
+from dcmimu._kernels.layout import tri as _tri
 
 STATUS_OK = 0
 STATUS_PREDICT_ONLY = 1
 STATUS_SKIPPED = 2
 
 _NB = dict(cache=True, nogil=True, error_model="numpy")
+#: Position of (i, j), i <= j, in an n x n upper triangle (compiled, for the kernels).
+tri = njit(**_NB)(_tri)
+
+#: Upper-triangle positions of the bias variances (3,3), (4,4), (5,5) and of the (b, b) block,
+#: for the 6- and the 9-state covariance.
+BB6 = (_tri(3, 3, 6), _tri(3, 4, 6), _tri(3, 5, 6), _tri(4, 4, 6), _tri(4, 5, 6), _tri(5, 5, 6))
+BB9 = (_tri(3, 3, 9), _tri(3, 4, 9), _tri(3, 5, 9), _tri(4, 4, 9), _tri(4, 5, 9), _tri(5, 5, 9))
+#: Positions of (0,0), (0,1), (0,2), (1,1), (1,2), (2,2) in the 6-state triangle (the (c, c) block).
+CC6 = (_tri(0, 0, 6), _tri(0, 1, 6), _tri(0, 2, 6), _tri(1, 1, 6), _tri(1, 2, 6), _tri(2, 2, 6))
+T6 = _tri(5, 5, 6) + 1
+T9 = _tri(8, 8, 9) + 1
 
 
 @njit(**_NB)
-def _load_cov(st):
-    """The upper triangle of P (21 values, row by row) as a tuple."""
-    P = I_P
-    return (st[P + 0], st[P + 1], st[P + 2], st[P + 3], st[P + 4], st[P + 5],
-            st[P + 7], st[P + 8], st[P + 9], st[P + 10], st[P + 11],
-            st[P + 14], st[P + 15], st[P + 16], st[P + 17],
-            st[P + 21], st[P + 22], st[P + 23],
-            st[P + 28], st[P + 29],
-            st[P + 35])
+def n_states(st):
+    """6, or 9 once the covariance holds the scale-error states."""
+    return 9 if st[I_NINE] != 0.0 else 6
 
 
 @njit(**_NB)
-def _store_cov(st, U):
-    """Write the upper triangle U (21 values) into the symmetric P of st."""
-    (p00, p01, p02, p03, p04, p05, p11, p12, p13, p14, p15, p22, p23, p24, p25, p33, p34, p35, p44, p45, p55) = U
-    st[I_P + 0] = p00
-    st[I_P + 1] = st[I_P + 6] = p01
-    st[I_P + 2] = st[I_P + 12] = p02
-    st[I_P + 3] = st[I_P + 18] = p03
-    st[I_P + 4] = st[I_P + 24] = p04
-    st[I_P + 5] = st[I_P + 30] = p05
-    st[I_P + 7] = p11
-    st[I_P + 8] = st[I_P + 13] = p12
-    st[I_P + 9] = st[I_P + 19] = p13
-    st[I_P + 10] = st[I_P + 25] = p14
-    st[I_P + 11] = st[I_P + 31] = p15
-    st[I_P + 14] = p22
-    st[I_P + 15] = st[I_P + 20] = p23
-    st[I_P + 16] = st[I_P + 26] = p24
-    st[I_P + 17] = st[I_P + 32] = p25
-    st[I_P + 21] = p33
-    st[I_P + 22] = st[I_P + 27] = p34
-    st[I_P + 23] = st[I_P + 33] = p35
-    st[I_P + 28] = p44
-    st[I_P + 29] = st[I_P + 34] = p45
-    st[I_P + 35] = p55
-
-
-_ZERO45 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+def bias_var(st, i):
+    """Variance of bias axis i (0..2) in the current covariance."""
+    n = n_states(st)
+    return st[I_P + tri(3 + i, 3 + i, n)]
 
 
 @njit(**_NB)
-def _load_cov9(st):
-    """The upper triangle of the 9-state P (45 values, row by row) as a tuple."""
-    B = I_P9
-    return (st[B + 0], st[B + 1], st[B + 2], st[B + 3], st[B + 4], st[B + 5], st[B + 6], st[B + 7], st[B + 8], st[B + 9], st[B + 10], st[B + 11], st[B + 12], st[B + 13], st[B + 14], st[B + 15], st[B + 16], st[B + 17], st[B + 18], st[B + 19], st[B + 20], st[B + 21], st[B + 22], st[B + 23], st[B + 24], st[B + 25], st[B + 26], st[B + 27], st[B + 28], st[B + 29], st[B + 30], st[B + 31], st[B + 32], st[B + 33], st[B + 34], st[B + 35], st[B + 36], st[B + 37], st[B + 38], st[B + 39], st[B + 40], st[B + 41], st[B + 42], st[B + 43], st[B + 44])
-
-
-@njit(**_NB)
-def _store_cov9(st, U):
-    """Write U (45 values) to st[I_P9:] and its (c, b) block to the symmetric 6x6 P of st."""
-    st[I_P9 + 0] = st[I_P + 0] = U[0]
-    st[I_P9 + 1] = st[I_P + 1] = st[I_P + 6] = U[1]
-    st[I_P9 + 2] = st[I_P + 2] = st[I_P + 12] = U[2]
-    st[I_P9 + 3] = st[I_P + 3] = st[I_P + 18] = U[3]
-    st[I_P9 + 4] = st[I_P + 4] = st[I_P + 24] = U[4]
-    st[I_P9 + 5] = st[I_P + 5] = st[I_P + 30] = U[5]
-    st[I_P9 + 6] = U[6]
-    st[I_P9 + 7] = U[7]
-    st[I_P9 + 8] = U[8]
-    st[I_P9 + 9] = st[I_P + 7] = U[9]
-    st[I_P9 + 10] = st[I_P + 8] = st[I_P + 13] = U[10]
-    st[I_P9 + 11] = st[I_P + 9] = st[I_P + 19] = U[11]
-    st[I_P9 + 12] = st[I_P + 10] = st[I_P + 25] = U[12]
-    st[I_P9 + 13] = st[I_P + 11] = st[I_P + 31] = U[13]
-    st[I_P9 + 14] = U[14]
-    st[I_P9 + 15] = U[15]
-    st[I_P9 + 16] = U[16]
-    st[I_P9 + 17] = st[I_P + 14] = U[17]
-    st[I_P9 + 18] = st[I_P + 15] = st[I_P + 20] = U[18]
-    st[I_P9 + 19] = st[I_P + 16] = st[I_P + 26] = U[19]
-    st[I_P9 + 20] = st[I_P + 17] = st[I_P + 32] = U[20]
-    st[I_P9 + 21] = U[21]
-    st[I_P9 + 22] = U[22]
-    st[I_P9 + 23] = U[23]
-    st[I_P9 + 24] = st[I_P + 21] = U[24]
-    st[I_P9 + 25] = st[I_P + 22] = st[I_P + 27] = U[25]
-    st[I_P9 + 26] = st[I_P + 23] = st[I_P + 33] = U[26]
-    st[I_P9 + 27] = U[27]
-    st[I_P9 + 28] = U[28]
-    st[I_P9 + 29] = U[29]
-    st[I_P9 + 30] = st[I_P + 28] = U[30]
-    st[I_P9 + 31] = st[I_P + 29] = st[I_P + 34] = U[31]
-    st[I_P9 + 32] = U[32]
-    st[I_P9 + 33] = U[33]
-    st[I_P9 + 34] = U[34]
-    st[I_P9 + 35] = st[I_P + 35] = U[35]
-    st[I_P9 + 36] = U[36]
-    st[I_P9 + 37] = U[37]
-    st[I_P9 + 38] = U[38]
-    st[I_P9 + 39] = U[39]
-    st[I_P9 + 40] = U[40]
-    st[I_P9 + 41] = U[41]
-    st[I_P9 + 42] = U[42]
-    st[I_P9 + 43] = U[43]
-    st[I_P9 + 44] = U[44]
-
-
-@njit(**_NB)
-def _init_cov9(st, p_scale2):
-    """Build the 9-state P from the 6x6 P of st; the scale errors uncorrelated, variance p_scale2."""
-    n = 0
-    for i in range(9):
-        for j in range(i, 9):
-            if j < 6:
-                st[I_P9 + n] = st[I_P + 6 * i + j]
-            else:
-                st[I_P9 + n] = p_scale2 if i == j else 0.0
-            n += 1
-    st[I_KON] = 1.0
-
-
-@njit(**_NB)
-def _add_bias_var9(P, q):
-    """P9 with q added to the three bias variances."""
-    return (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13], P[14], P[15], P[16], P[17], P[18], P[19], P[20], P[21], P[22], P[23], P[24] + q, P[25], P[26], P[27], P[28], P[29], P[30] + q, P[31], P[32], P[33], P[34], P[35] + q, P[36], P[37], P[38], P[39], P[40], P[41], P[42], P[43], P[44])
-
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _correct9(st, K, c0, c1, c2, y0, y1, y2):
-    """x += K y for the 9x3 gain K (row-major): returns the new c, updates b and k in st."""
-    st[3] += K[9] * y0 + K[10] * y1 + K[11] * y2
-    st[4] += K[12] * y0 + K[13] * y1 + K[14] * y2
-    st[5] += K[15] * y0 + K[16] * y1 + K[17] * y2
-    st[I_K] += K[18] * y0 + K[19] * y1 + K[20] * y2
-    st[I_K + 1] += K[21] * y0 + K[22] * y1 + K[23] * y2
-    st[I_K + 2] += K[24] * y0 + K[25] * y1 + K[26] * y2
-    return (c0 + (K[0] * y0 + K[1] * y1 + K[2] * y2), c1 + (K[3] * y0 + K[4] * y1 + K[5] * y2),
-            c2 + (K[6] * y0 + K[7] * y1 + K[8] * y2))
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _turn_sensitivity_k(st, A, n0, n1, n2, u0, u1, u2):
-    """S_k- = A S_k - [n]x diag(u) for the low-pass sensitivity S_k = d m / d k (n = h g0 c_mid)."""
-    S = I_SK
-    s00, s01, s02 = st[S], st[S + 1], st[S + 2]
-    s10, s11, s12 = st[S + 3], st[S + 4], st[S + 5]
-    s20, s21, s22 = st[S + 6], st[S + 7], st[S + 8]
-    st[S + 0] = A[0] * s00 + A[1] * s10 + A[2] * s20
-    st[S + 1] = A[0] * s01 + A[1] * s11 + A[2] * s21 + n2 * u1
-    st[S + 2] = A[0] * s02 + A[1] * s12 + A[2] * s22 - n1 * u2
-    st[S + 3] = A[3] * s00 + A[4] * s10 + A[5] * s20 - n2 * u0
-    st[S + 4] = A[3] * s01 + A[4] * s11 + A[5] * s21
-    st[S + 5] = A[3] * s02 + A[4] * s12 + A[5] * s22 + n0 * u2
-    st[S + 6] = A[6] * s00 + A[7] * s10 + A[8] * s20 + n1 * u0
-    st[S + 7] = A[6] * s01 + A[7] * s11 + A[8] * s21 - n0 * u1
-    st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
-
-
-@njit(**_NB)
-def _record_motion_resumes(st, scaled, q, d0, d1, d2):
-    """The bias variance q and bias offset d added as motion resumes belong to the prediction:
-    add them to the recorded x- and P- too, so that the smoother takes them for dynamics, not
-    for information from a measurement."""
-    # recorded x- starts with c, b; P- is an upper triangle whose bias variances sit at
-    # (3,3) (4,4) (5,5): entries 24 30 35 of 45 (nine states) or 15 18 20 of 21 (six)
-    xb = I_REC9 + 3 if scaled else I_REC + 3
-    pv = I_REC9 + 9 if scaled else I_REC + 6
-    v0, v1, v2 = (24, 30, 35) if scaled else (15, 18, 20)
-    st[xb] += d0
-    st[xb + 1] += d1
-    st[xb + 2] += d2
-    st[pv + v0] += q
-    st[pv + v1] += q
-    st[pv + v2] += q
-
-
-@njit(**_NB)
-def _set_dcm(st, c1, c2, c3):
-    """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
-    st[0] = c1
-    st[1] = c2
-    st[2] = c3
-    d = math.sqrt(c2 * c2 + c3 * c3)
-    cy = st[I_CY]
-    sy = st[I_SY]
-    if d < 1e-9:  # pitch of +-90 deg: roll is undefined, take it as 0
-        st[I_ROW] = 0.0
-        st[I_ROW + 1] = -sy
-        st[I_ROW + 2] = -c1 * cy
-        return
-    st[I_ROW] = cy * d
-    st[I_ROW + 1] = -(c3 * sy + c1 * c2 * cy) / d
-    st[I_ROW + 2] = (c2 * sy - c1 * c3 * cy) / d
-
-
-@njit(**_NB)
-def init_state(st, c, b, p_dcm2, p_bias2):
-    """Fill ``st`` with DCM vector ``c`` (normalised), bias ``b`` and diagonal P0, yaw 0."""
-    st[:] = 0.0
-    n = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
-    for i in range(3):
-        st[I_C + i] = c[i] / n
-        st[I_B + i] = b[i]
-        st[I_P + 7 * i] = p_dcm2
-        st[I_P + 7 * (i + 3)] = p_bias2
-    st[I_CY] = 1.0
-    _set_dcm(st, st[0], st[1], st[2])
-    for i in range(3):
-        st[I_ACC + i] = np.nan
+def cov_entry(st, i, j):
+    """Entry (i, j) of the covariance of x (either order)."""
+    n = n_states(st)
+    if i > j:
+        i, j = j, i
+    return st[I_P + tri(i, j, n)]
 
 
 @njit(**_NB)
@@ -393,77 +101,26 @@ def _inv3(s00, s01, s02, s11, s12, s22):
     return i00 * idet, i01 * idet, i02 * idet, i11 * idet, i12 * idet, i22 * idet
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _correct(st, K, c0, c1, c2, y0, y1, y2):
-    """x += K y for the 6x3 gain K (row-major): returns the new c, updates the bias in st."""
-    st[3] += K[9] * y0 + K[10] * y1 + K[11] * y2
-    st[4] += K[12] * y0 + K[13] * y1 + K[14] * y2
-    st[5] += K[15] * y0 + K[16] * y1 + K[17] * y2
-    return (c0 + (K[0] * y0 + K[1] * y1 + K[2] * y2), c1 + (K[3] * y0 + K[4] * y1 + K[5] * y2),
-            c2 + (K[6] * y0 + K[7] * y1 + K[8] * y2))
+@njit(**_NB)
+def _set_dcm(st, c1, c2, c3):
+    """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
+    st[0] = c1
+    st[1] = c2
+    st[2] = c3
+    d = math.sqrt(c2 * c2 + c3 * c3)
+    cy = st[I_CY]
+    sy = st[I_SY]
+    if d < 1e-9:  # pitch of +-90 deg: roll is undefined, take it as 0
+        st[I_ROW] = 0.0
+        st[I_ROW + 1] = -sy
+        st[I_ROW + 2] = -c1 * cy
+        return
+    st[I_ROW] = cy * d
+    st[I_ROW + 1] = -(c3 * sy + c1 * c2 * cy) / d
+    st[I_ROW + 2] = (c2 * sy - c1 * c3 * cy) / d
 
 
 @njit(**_NB)
-def _record(st, c0, c1, c2, P, A, s0, s1, s2):
-    """Keep the prediction of this step (x-, P-, F) in st[I_REC:] for the smoother."""
-    st[I_REC] = c0
-    st[I_REC + 1] = c1
-    st[I_REC + 2] = c2
-    for i in range(3):
-        st[I_REC + 3 + i] = st[I_B + i]
-    for i in range(21):
-        st[I_REC + 6 + i] = P[i]
-    for i in range(9):
-        st[I_REC + 27 + i] = A[i]
-    st[I_REC + 36] = s0
-    st[I_REC + 37] = s1
-    st[I_REC + 38] = s2
-
-
-@njit(**_NB)
-def _record9(st, c0, c1, c2, P9, A, s0, s1, s2, u0, u1, u2):
-    """Keep the prediction of this step of the 9-state filter in st[I_REC9:] for the smoother."""
-    R = I_REC9
-    st[R] = c0
-    st[R + 1] = c1
-    st[R + 2] = c2
-    for i in range(3):
-        st[R + 3 + i] = st[I_B + i]
-        st[R + 6 + i] = st[I_K + i]
-    for i in range(45):
-        st[R + 9 + i] = P9[i]
-    for i in range(9):
-        st[R + 54 + i] = A[i]
-    st[R + 63] = s0
-    st[R + 64] = s1
-    st[R + 65] = s2
-    st[R + 66] = u0
-    st[R + 67] = u1
-    st[R + 68] = u2
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2):
-    """Update for z/g0 = c + v (H = [I 0]): returns the new c and P (bias updated in st)."""
-    # S = Pcc + r I
-    s00 = P[0] + r
-    s11 = P[6] + r
-    s22 = P[11] + r
-    if cfg[5] > 0.0:
-        s00 = max(s00, cfg[5])
-        s11 = max(s11, cfg[5])
-        s22 = max(s22, cfg[5])
-    i00, i01, i02, i11, i12, i22 = _inv3(s00, P[1], P[2], s11, P[7], s22)
-    K = _ekf.gain(P, i00, i01, i02, i11, i12, i22)
-    c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
-    if cfg[7] != 0.0:
-        P = _ekf.update_cov_joseph(P, K, r)
-    else:
-        P = _ekf.update_cov(P, K)
-    return c0, c1, c2, P
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _turn_sensitivity(st, A, n0, n1, n2):
     """S- = A S - [n]x for the low-pass sensitivity S = d m / d b (n = h g0 c_mid)."""
     S = I_SLP
@@ -481,49 +138,65 @@ def _turn_sensitivity(st, A, n0, n1, n2):
     st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _coupling(st, g0, S):
-    """G = -S / g0 for the sensitivity S in st[S:S + 9]: the bias (S = I_SLP) or scale (I_SK)
-    block of H for the coupled low-pass (9 values, row-major)."""
-    f = -1.0 / g0
-    return (f * st[S], f * st[S + 1], f * st[S + 2], f * st[S + 3], f * st[S + 4], f * st[S + 5],
-            f * st[S + 6], f * st[S + 7], f * st[S + 8])
+@njit(**_NB)
+def _turn_sensitivity_k(st, A, n0, n1, n2, u0, u1, u2):
+    """S_k- = A S_k - [n]x diag(u) for the low-pass sensitivity S_k = d m / d k (n = h g0 c_mid)."""
+    S = I_SK
+    s00, s01, s02 = st[S], st[S + 1], st[S + 2]
+    s10, s11, s12 = st[S + 3], st[S + 4], st[S + 5]
+    s20, s21, s22 = st[S + 6], st[S + 7], st[S + 8]
+    st[S + 0] = A[0] * s00 + A[1] * s10 + A[2] * s20
+    st[S + 1] = A[0] * s01 + A[1] * s11 + A[2] * s21 + n2 * u1
+    st[S + 2] = A[0] * s02 + A[1] * s12 + A[2] * s22 - n1 * u2
+    st[S + 3] = A[3] * s00 + A[4] * s10 + A[5] * s20 - n2 * u0
+    st[S + 4] = A[3] * s01 + A[4] * s11 + A[5] * s21
+    st[S + 5] = A[3] * s02 + A[4] * s12 + A[5] * s22 + n0 * u2
+    st[S + 6] = A[6] * s00 + A[7] * s10 + A[8] * s20 + n1 * u0
+    st[S + 7] = A[6] * s01 + A[7] * s11 + A[8] * s21 - n0 * u1
+    st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
 
 
 @njit(**_NB)
-def step(st, cfg, gx, gy, gz, ax, ay, az, h):
-    """Advance the filter by one sample.
+def init_state(st, c, b, p_dcm2, p_bias2):
+    """Fill ``st`` with DCM vector ``c`` (normalised), bias ``b`` and diagonal P0, yaw 0."""
+    st[:] = 0.0
+    n = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2])
+    for i in range(3):
+        st[I_C + i] = c[i] / n
+        st[I_B + i] = b[i]
+        st[I_P + tri(i, i, 6)] = p_dcm2
+        st[I_P + tri(3 + i, 3 + i, 6)] = p_bias2
+    st[I_CY] = 1.0
+    _set_dcm(st, st[I_C], st[I_C + 1], st[I_C + 2])
+    for i in range(3):
+        st[I_ACC + i] = np.nan
 
-    ``g*`` gyroscope (rad/s), ``a*`` accelerometer (m/s^2), ``h`` sample period (s).
-    Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer not finite) or
-    STATUS_SKIPPED (gyroscope not finite: nothing changes, h is carried over).
-    The covariance algebra is expanded in :mod:`._ekf` (generated from the matrix form).
-    With every option of ``cfg[10:]`` at 0 this is the published filter.
-    """
-    st[I_NSTEP] += 1.0
-    if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)):
-        st[I_PEND] += h
-        st[I_SKIP] += 1.0
-        for i in range(3):
-            st[I_ACC + i] = np.nan
-        return STATUS_SKIPPED
-    h = h + st[I_PEND]
-    st[I_PEND] = 0.0
-    acc_ok = math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
-    if cfg[9] != 0.0 and st[I_INIT] == 0.0:
+
+@njit(**_NB)
+def _init_cov9(st, p_scale2):
+    """Turn the 6-state triangle in P into the 9-state one; the scale errors uncorrelated,
+    variance p_scale2."""
+    old = st[I_P:I_P + T6].copy()
+    for i in range(9):
+        for j in range(i, 9):
+            st[I_P + tri(i, j, 9)] = old[tri(i, j, 6)] if j < 6 else (p_scale2 if i == j else 0.0)
+    st[I_NINE] = 1.0
+
+
+@njit(**_NB)
+def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
+    """Stage 1: c from the first accelerometer sample, the low-passes' first values, the
+    low-pass gains for this period (once while h stays the same), the 9-state covariance."""
+    if cfg[C_INIT_ACCEL] != 0.0 and st[I_INIT] == 0.0:
         na = math.sqrt(ax * ax + ay * ay + az * az)
         if math.isfinite(na) and na > 0.0:
             _set_dcm(st, ax / na, ay / na, az / na)
             st[I_INIT] = 1.0
-            if cfg[24] > 0.0:  # c is now known to the accuracy of one accelerometer sample
+            if cfg[C_P_DCM2_ACCEL] > 0.0:  # c is now known to the accuracy of one sample
+                n = n_states(st)
                 for i in range(3):
-                    for j in range(6):
-                        st[I_P + 6 * i + j] = 0.0
-                        st[I_P + 6 * j + i] = 0.0
-                    st[I_P + 7 * i] = cfg[24]
-                    if st[I_KON] != 0.0:
-                        for j in range(i, 9):
-                            st[I_P9 + i * 9 - i * (i - 1) // 2 + (j - i)] = cfg[24] if j == i else 0.0
+                    for j in range(i, n):
+                        st[I_P + tri(i, j, n)] = cfg[C_P_DCM2_ACCEL] if j == i else 0.0
     if st[I_LPINIT] == 0.0 and acc_ok:
         st[I_M] = st[I_ALP] = ax
         st[I_M + 1] = st[I_ALP + 1] = ay
@@ -532,28 +205,26 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         st[I_GLP + 1] = gy
         st[I_GLP + 2] = gz
         st[I_LPINIT] = 1.0
-    if h != st[I_HLAST]:  # low-pass gains for this period (computed once while h is constant)
+    if h != st[I_HLAST]:
         st[I_HLAST] = h
-        st[I_KLP] = 1.0 - math.exp(-h / cfg[12]) if cfg[12] > 0.0 else 1.0
-        st[I_KREST] = 1.0 - math.exp(-h / cfg[17])
-        st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[17])
-    g0 = cfg[0]
-    density = cfg[11] != 0.0
-    coupled = cfg[25] != 0.0 and cfg[12] > 0.0  # the low-pass coupled to the bias estimate
-    scaled = cfg[28] > 0.0  # gyroscope scale-error states: the 9-state filter
-    if scaled and st[I_KON] == 0.0:
-        _init_cov9(st, cfg[28])
-    P = _load_cov(st)
-    P9 = _load_cov9(st) if scaled else _ZERO45
+        st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
+        st[I_KREST] = 1.0 - math.exp(-h / cfg[C_REST_LP_S])
+        st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
+    if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
+        _init_cov9(st, cfg[C_SCALE_P0])
 
-    # previous a-posteriori c (kept for the published yaw) and bias-corrected rate
-    pc0 = st[0]
-    pc1 = st[1]
-    pc2 = st[2]
-    u0 = gx - st[3]
-    u1 = gy - st[4]
-    u2 = gz - st[5]
-    if scaled:
+
+@njit(**_NB)
+def _predict(st, cfg, gx, gy, gz, h, nine):
+    """Stage 2: c- = c + h (c x w) (paper) or exp(-[w]x h) c, P- = F P F^T + Q(h). Leaves the
+    previous c in PC, u = g - b in U, w in WR, A and s of F in A and S, c- in C."""
+    pc0 = st[I_C]
+    pc1 = st[I_C + 1]
+    pc2 = st[I_C + 2]
+    u0 = gx - st[I_B]
+    u1 = gy - st[I_B + 1]
+    u2 = gz - st[I_B + 2]
+    if nine:
         w0 = (1.0 - st[I_K]) * u0
         w1 = (1.0 - st[I_K + 1]) * u1
         w2 = (1.0 - st[I_K + 2]) * u2
@@ -561,18 +232,13 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         w0 = u0
         w1 = u1
         w2 = u2
-    qw = cfg[1] + cfg[19] * (w0 * w0 + w1 * w1 + w2 * w2)
-    if density:
-        qd = h * qw + cfg[6]
-        qb = h * cfg[2] + cfg[6]
-        qk = h * cfg[29]
-    else:
-        qd = h * h * qw + cfg[6]
-        qb = h * h * cfg[2] + cfg[6]
-        qk = h * h * cfg[29]
-
-    # ---- prediction: c- = c + h (c x w) (paper) or c- = exp(-[w]x h) c;  P- = F P F^T + Q(h)
-    if cfg[10] == 0.0:
+    qw = cfg[C_Q_DCM2] + cfg[C_Q_SCALE2] * (w0 * w0 + w1 * w1 + w2 * w2)
+    f = h if cfg[C_DENSITY] != 0.0 else h * h  # Q = h q (densities) or h^2 q (paper)
+    qd = f * qw + cfg[C_P_INCREMENT]
+    qb = f * cfg[C_Q_BIAS2] + cfg[C_P_INCREMENT]
+    qk = f * cfg[C_Q_SCALE_K]
+    P = st[I_P:I_P + T9]
+    if cfg[C_EXACT] == 0.0:
         c0 = pc0 + h * (pc1 * w2 - pc2 * w1)
         c1 = pc1 + h * (pc2 * w0 - pc0 * w2)
         c2 = pc2 + h * (pc0 * w1 - pc1 * w0)
@@ -580,8 +246,8 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         s0 = h * pc0
         s1 = h * pc1
         s2 = h * pc2
-        if not scaled:
-            P = _ekf.predict_cov(P, pc0, pc1, pc2, w0, w1, w2, h, qd, qb)
+        if not nine:
+            _ekf.predict_cov(P, pc0, pc1, pc2, w0, w1, w2, h, qd, qb)
     else:
         A = rotation(w0, w1, w2, h)
         c0 = A[0] * pc0 + A[1] * pc1 + A[2] * pc2
@@ -591,126 +257,185 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         s0 = 0.5 * h * (pc0 + c0)
         s1 = 0.5 * h * (pc1 + c1)
         s2 = 0.5 * h * (pc2 + c2)
-        if not scaled:
-            P = _ekf.predict_cov_rot(P, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
-                                     s0, s1, s2, qd, qb)
-    if scaled:
-        P9 = _ekf.predict_cov9(P9, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
-                               s0, s1, s2, u0, u1, u2, qd, qb, qk)
+        if not nine:
+            _ekf.predict_cov_rot(P, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8], s0, s1, s2, qd, qb)
+    if nine:
+        _ekf.predict_cov9(P, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
+                          s0, s1, s2, u0, u1, u2, qd, qb, qk)
+    _put3(st, I_PC, pc0, pc1, pc2)
+    _put3(st, I_U, u0, u1, u2)
+    _put3(st, I_WR, w0, w1, w2)
+    _put3(st, I_S, s0, s1, s2)
+    _put3(st, I_C, c0, c1, c2)
+    for i in range(9):
+        st[I_A + i] = A[i]
 
-    if cfg[18] != 0.0:
-        if scaled:
-            _record9(st, c0, c1, c2, P9, A, s0, s1, s2, u0, u1, u2)
-        else:
-            _record(st, c0, c1, c2, P, A, s0, s1, s2)
 
-    # ---- rest detection: gyroscope and accelerometer close to their recent means for long enough
-    at_rest = False
-    if cfg[13] > 0.0:
-        k = st[I_KREST]
-        st[I_GLP] += k * (gx - st[I_GLP])
-        st[I_GLP + 1] += k * (gy - st[I_GLP + 1])
-        st[I_GLP + 2] += k * (gz - st[I_GLP + 2])
-        dg = (gx - st[I_GLP]) ** 2 + (gy - st[I_GLP + 1]) ** 2 + (gz - st[I_GLP + 2]) ** 2
-        da = 0.0
-        if acc_ok:
-            st[I_ALP] += k * (ax - st[I_ALP])
-            st[I_ALP + 1] += k * (ay - st[I_ALP + 1])
-            st[I_ALP + 2] += k * (az - st[I_ALP + 2])
-            da = (ax - st[I_ALP]) ** 2 + (ay - st[I_ALP + 1]) ** 2 + (az - st[I_ALP + 2]) ** 2
-        # the squared deviations are low-passed too, so that white noise alone (a noisy gyro
-        # at a high rate) does not keep interrupting a still period
-        kd = st[I_KDEV]  # a fifth of the rest low-pass time constant: noise averages out, motion shows fast
-        st[I_DEV] += kd * (dg - st[I_DEV])
-        if acc_ok:
-            st[I_DEV + 1] += kd * (da - st[I_DEV + 1])
-        th2 = cfg[13] * cfg[13]
-        still = acc_ok and st[I_DEV] < th2 and st[I_DEV + 1] < cfg[14] * cfg[14]
-        if still and cfg[20] > 0.0:
-            # a steady rate far from the bias estimate (beyond what its uncertainty and the
-            # rest threshold explain) is a steady turn, not a bias
-            gate2 = cfg[20] * cfg[20]
-            for i in range(3):
-                pb = st[I_P + 7 * (i + 3)]
-                if cfg[26] > 0.0:
-                    pb = min(pb, cfg[26] * cfg[26])
-                if (st[I_GLP + i] - st[I_B + i]) ** 2 > gate2 * (pb + cfg[21] * cfg[21]):
-                    still = False
-        if still and cfg[22] > 0.0:
-            # a slow turn across gravity moves the accelerometer's direction over the still
-            # period, while rest does not
-            if st[I_REST_T] == 0.0:
-                st[I_AREF] = st[I_ALP]
-                st[I_AREF + 1] = st[I_ALP + 1]
-                st[I_AREF + 2] = st[I_ALP + 2]
-            elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
-                  + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > cfg[22] * cfg[22]:
+@njit(**_NB)
+def _put3(st, at, v0, v1, v2):
+    st[at] = v0
+    st[at + 1] = v1
+    st[at + 2] = v2
+
+
+@njit(**_NB)
+def _record(st, nine):
+    """Stage 3 (smoother only): keep x-, P-, A, s (and u) of this step in REC."""
+    n = 9 if nine else 6
+    T = T9 if nine else T6
+    R = I_REC
+    for i in range(n):
+        st[R + i] = st[I_C + i]
+    for i in range(T):
+        st[R + n + i] = st[I_P + i]
+    for i in range(9):
+        st[R + n + T + i] = st[I_A + i]
+    for i in range(3):
+        st[R + n + T + 9 + i] = st[I_S + i]
+        if nine:
+            st[R + n + T + 12 + i] = st[I_U + i]
+
+
+@njit(**_NB)
+def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
+    """Stage 4: at rest when the gyroscope and the accelerometer have stayed close to their
+    low-passes for REST_MIN_S, the steady rate is explained by the bias (gate, with the bias
+    variances pb of the previous step) and the accelerometer has not drifted."""
+    if cfg[C_REST_GYR] <= 0.0:
+        return False
+    k = st[I_KREST]
+    st[I_GLP] += k * (gx - st[I_GLP])
+    st[I_GLP + 1] += k * (gy - st[I_GLP + 1])
+    st[I_GLP + 2] += k * (gz - st[I_GLP + 2])
+    dg = (gx - st[I_GLP]) ** 2 + (gy - st[I_GLP + 1]) ** 2 + (gz - st[I_GLP + 2]) ** 2
+    da = 0.0
+    if acc_ok:
+        st[I_ALP] += k * (ax - st[I_ALP])
+        st[I_ALP + 1] += k * (ay - st[I_ALP + 1])
+        st[I_ALP + 2] += k * (az - st[I_ALP + 2])
+        da = (ax - st[I_ALP]) ** 2 + (ay - st[I_ALP + 1]) ** 2 + (az - st[I_ALP + 2]) ** 2
+    # the squared deviations are low-passed too, so that white noise alone does not keep
+    # interrupting a still period
+    kd = st[I_KDEV]
+    st[I_DEV] += kd * (dg - st[I_DEV])
+    if acc_ok:
+        st[I_DEV + 1] += kd * (da - st[I_DEV + 1])
+    still = (acc_ok and st[I_DEV] < cfg[C_REST_GYR] * cfg[C_REST_GYR]
+             and st[I_DEV + 1] < cfg[C_REST_ACC] * cfg[C_REST_ACC])
+    if still and cfg[C_REST_GATE] > 0.0:
+        # a steady rate far from the bias estimate (beyond its uncertainty and the tolerated
+        # rate) is a steady turn, not a bias
+        gate2 = cfg[C_REST_GATE] * cfg[C_REST_GATE]
+        tol2 = cfg[C_REST_RATE_TOL] * cfg[C_REST_RATE_TOL]
+        cap = cfg[C_REST_GATE_BIAS_MAX]
+        for i in range(3):
+            pb = pb0 if i == 0 else (pb1 if i == 1 else pb2)
+            if cap > 0.0:
+                pb = min(pb, cap * cap)
+            if (st[I_GLP + i] - st[I_B + i]) ** 2 > gate2 * (pb + tol2):
                 still = False
-        if still:
-            st[I_REST_T] += h
-        else:
-            st[I_REST_T] = 0.0
-        at_rest = st[I_REST_T] >= cfg[15]
+    if still and cfg[C_REST_ACC_DRIFT] > 0.0:
+        # a slow turn across gravity moves the accelerometer's direction over the still period
+        if st[I_REST_T] == 0.0:
+            for i in range(3):
+                st[I_AREF + i] = st[I_ALP + i]
+        elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
+              + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > cfg[C_REST_ACC_DRIFT] * cfg[C_REST_ACC_DRIFT]:
+            still = False
+    st[I_REST_T] = st[I_REST_T] + h if still else 0.0
+    return st[I_REST_T] >= cfg[C_REST_MIN_S]
+
+
+@njit(**_NB)
+def _motion_resumes(st, cfg, nine, coupled):
+    """Stage 5a: the zero-rate update measured the bias at zero rate; in motion the bias
+    differs by rate-dependent errors: add their variance, and (memory on) start from the
+    offset learnt in the last motion. Both belong to the prediction, so the record gets them too."""
+    q = cfg[C_MOTION_BIAS_VAR]
+    d0 = d1 = d2 = 0.0
+    if cfg[C_MEMORY_S] > 0.0:
+        for i in range(3):
+            st[I_BSTART + i] = st[I_B + i]
+        st[I_BVALID] = 1.0
+        st[I_MOVE_T] = 0.0
+        if st[I_DVALID] != 0.0 and st[I_RESTDUR] >= cfg[C_REST_MIN_S]:  # not after a flicker of rest
+            d0 = st[I_DOFF]
+            d1 = st[I_DOFF + 1]
+            d2 = st[I_DOFF + 2]
+            st[I_B] += d0
+            st[I_B + 1] += d1
+            st[I_B + 2] += d2
+            if coupled:  # the low-pass as if turned with the new bias
+                _shift_by(st, I_SLP, d0, d1, d2)
+    bb = BB9 if nine else BB6
+    n = 9 if nine else 6
+    if q > 0.0:
+        st[I_P + bb[0]] += q
+        st[I_P + bb[3]] += q
+        st[I_P + bb[5]] += q
+    if cfg[C_RECORD] != 0.0:
+        st[I_REC + 3] += d0
+        st[I_REC + 4] += d1
+        st[I_REC + 5] += d2
+        st[I_REC + n + bb[0]] += q
+        st[I_REC + n + bb[3]] += q
+        st[I_REC + n + bb[5]] += q
+
+
+@njit(**_NB)
+def _rest_transitions(st, cfg, at_rest, nine, coupled, h):
+    """Stage 5: motion resuming (5a), rest beginning (keep the motion-bias offset), and the
+    clocks of the motion-bias memory."""
+    memory = cfg[C_MEMORY_S] > 0.0
     if st[I_REST] == 1.0 and not at_rest:
-        # motion resumes. The zero-rate update measured the bias at zero rate; the bias seen in
-        # motion differs from it by rate-dependent gyro errors: add their variance cfg[27], and
-        # (cfg[30] > 0) start from the offset learnt in the last motion
-        q = cfg[27]
-        d0 = d1 = d2 = 0.0
-        if cfg[30] > 0.0:
+        _motion_resumes(st, cfg, nine, coupled)
+    elif memory and st[I_REST] == 0.0 and at_rest:
+        # rest begins: after enough motion, keep the bias learnt in it minus the rest bias
+        # before it; beyond three sigma of the motion-bias prior it is likelier a misestimate
+        if st[I_BVALID] != 0.0 and st[I_MOVE_T] >= cfg[C_MEMORY_S]:
+            lim = 3.0 * math.sqrt(cfg[C_MOTION_BIAS_VAR])
             for i in range(3):
-                st[I_BSTART + i] = st[3 + i]
-            st[I_BVALID] = 1.0
-            st[I_MOVE_T] = 0.0
-            if st[I_DVALID] != 0.0 and st[I_RESTDUR] >= cfg[15]:  # not after a flicker of rest
-                d0 = st[I_DOFF]
-                d1 = st[I_DOFF + 1]
-                d2 = st[I_DOFF + 2]
-                st[3] += d0
-                st[4] += d1
-                st[5] += d2
-                if coupled:  # the low-pass as if turned with the new bias
-                    for i in range(3):
-                        st[I_M + i] += st[I_SLP + 3 * i] * d0 + st[I_SLP + 3 * i + 1] * d1 + st[I_SLP + 3 * i + 2] * d2
-        if q > 0.0:
-            if scaled:
-                P9 = _add_bias_var9(P9, q)
-            else:
-                P = (P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11], P[12], P[13],
-                     P[14], P[15] + q, P[16], P[17], P[18] + q, P[19], P[20] + q)
-        if cfg[18] != 0.0:
-            _record_motion_resumes(st, scaled, q, d0, d1, d2)
-    elif cfg[30] > 0.0 and st[I_REST] == 0.0 and at_rest:
-        # rest begins: after enough motion, keep the bias learnt in it minus the rest bias before it
-        if st[I_BVALID] != 0.0 and st[I_MOVE_T] >= cfg[30]:
-            # the offset is a draw from the motion-bias prior (sigma^2 = cfg[27]): beyond three
-            # sigma it is more likely a misestimate than the sensor, and is not believed further
-            lim = 3.0 * math.sqrt(cfg[27])
-            for i in range(3):
-                st[I_DOFF + i] = min(max(st[3 + i] - st[I_BSTART + i], -lim), lim)
+                st[I_DOFF + i] = min(max(st[I_B + i] - st[I_BSTART + i], -lim), lim)
             st[I_DVALID] = 1.0
-    if cfg[30] > 0.0:
+    if memory:
         if at_rest:
             st[I_RESTDUR] = 0.0 if st[I_REST] == 0.0 else st[I_RESTDUR] + h
         else:
             st[I_MOVE_T] += h
     st[I_REST] = 1.0 if at_rest else 0.0
 
-    # ---- measurement: the accelerometer sample, or its low-pass carried along by the gyroscope
+
+@njit(**_NB)
+def _shift_by(st, S, d0, d1, d2):
+    """m += S d for the 3x3 sensitivity at st[S:S + 9]."""
+    for i in range(3):
+        st[I_M + i] += st[S + 3 * i] * d0 + st[S + 3 * i + 1] * d1 + st[S + 3 * i + 2] * d2
+
+
+@njit(**_NB)
+def _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest):
+    """Stage 6: the measurement Z. With the low-pass on, m is turned by A, its sensitivities
+    to b (and k) are turned with it, the sample enters with a weight-normalised gain; at rest
+    (REST_ACC_R2 > 0) the raw sample is the measurement."""
     m0 = ax
     m1 = ay
     m2 = az
-    if cfg[12] > 0.0:
+    if cfg[C_ACC_LP_S] > 0.0:
+        A = st[I_A:I_A + 9]
         m0 = A[0] * st[I_M] + A[1] * st[I_M + 1] + A[2] * st[I_M + 2]
         m1 = A[3] * st[I_M] + A[4] * st[I_M + 1] + A[5] * st[I_M + 2]
         m2 = A[6] * st[I_M] + A[7] * st[I_M + 1] + A[8] * st[I_M + 2]
         if coupled:
-            _turn_sensitivity(st, A, g0 * s0, g0 * s1, g0 * s2)
-            if scaled:
-                _turn_sensitivity_k(st, A, g0 * s0, g0 * s1, g0 * s2, u0, u1, u2)
+            g0 = cfg[C_G0]
+            n0 = g0 * st[I_S]
+            n1 = g0 * st[I_S + 1]
+            n2 = g0 * st[I_S + 2]
+            _turn_sensitivity(st, A, n0, n1, n2)
+            if nine:
+                _turn_sensitivity_k(st, A, n0, n1, n2, st[I_U], st[I_U + 1], st[I_U + 2])
         if acc_ok:
-            # exponential average, normalised by the weight of the data seen so far (so that
-            # the first sample does not linger), and R scaled by that weight below
+            # exponential average normalised by the weight of the data seen so far (so that
+            # the first sample does not linger); R is scaled by that weight
             k = st[I_KLP]
             st[I_W] += k * (1.0 - st[I_W])
             k /= st[I_W]
@@ -720,147 +445,185 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
             if coupled:
                 for i in range(9):
                     st[I_SLP + i] *= 1.0 - k
-                if scaled:
+                if nine:
                     for i in range(9):
                         st[I_SK + i] *= 1.0 - k
-        st[I_M] = m0
-        st[I_M + 1] = m1
-        st[I_M + 2] = m2
-    if at_rest and cfg[23] > 0.0 and acc_ok:
-        # at rest the accelerometer sees gravity alone: the sample itself is the measurement
-        m0 = ax
-        m1 = ay
-        m2 = az
+        _put3(st, I_M, m0, m1, m2)
+    if raw_at_rest and acc_ok:
+        _put3(st, I_Z, ax, ay, az)
+    else:
+        _put3(st, I_Z, m0, m1, m2)
 
-    # ---- update in units of g0: z/g0 = c + v, H = [I 0] (or [I G], G = -S/g0, when the low-pass
-    # is coupled to the bias), adaptive R from the raw sample
-    status = STATUS_OK
-    b0 = st[3]
-    b1 = st[4]
-    b2 = st[5]
-    k0 = st[I_K]
-    k1 = st[I_K + 1]
-    k2 = st[I_K + 2]
-    if acc_ok:
+
+@njit(**_NB)
+def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
+    """Stage 7: the accelerometer variance r (units of g0^2): adaptive in the acceleration
+    left in the measurement, larger while turning slowly (faded while the bias is unknown),
+    the rest value at rest, a density over h, over the low-pass weight."""
+    g0 = cfg[C_G0]
+    c0 = st[I_C]
+    c1 = st[I_C + 1]
+    c2 = st[I_C + 2]
+    if cfg[C_ACC_LP_S] > 0.0:  # the acceleration left in the measurement actually used
+        ea = math.sqrt((st[I_Z] - g0 * c0) ** 2 + (st[I_Z + 1] - g0 * c1) ** 2 + (st[I_Z + 2] - g0 * c2) ** 2)
+    else:
         e0 = ax - g0 * c0
         e1 = ay - g0 * c1
         e2 = az - g0 * c2
-        if cfg[12] > 0.0:  # the acceleration left in the measurement actually used
-            ea = math.sqrt((m0 - g0 * c0) ** 2 + (m1 - g0 * c1) ** 2 + (m2 - g0 * c2) ** 2)
-        else:
-            ea = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-        r = (cfg[3] + cfg[4] * ea) / (g0 * g0)
-        if cfg[31] > 0.0:
-            # while the sensor hardly turns, slow linear acceleration in the low-pass looks just
-            # like a tilt: more variance, falling off as the rate passes cfg[32]
-            wr = (w0 * w0 + w1 * w1 + w2 * w2) / (cfg[32] * cfg[32])
-            # leaning on the gyroscope pays only once its bias is known: fade the extra variance
-            # out while the mean bias variance is large against cfg[33]^2
-            if scaled:
-                vb = (P9[24] + P9[30] + P9[35]) / 3.0
-            else:
-                vb = (P[15] + P[18] + P[20]) / 3.0
-            fb = 1.0 / (1.0 + vb / (cfg[33] * cfg[33])) if cfg[33] > 0.0 else 1.0
-            r += fb * cfg[31] / (1.0 + wr) / (g0 * g0)
-        if at_rest and cfg[23] > 0.0:
-            r = cfg[23] / (g0 * g0)
-        if density:
-            r /= h
-        if cfg[12] > 0.0 and not (at_rest and cfg[23] > 0.0):
-            r /= st[I_W]
-        y0 = m0 / g0 - c0
-        y1 = m1 / g0 - c1
-        y2 = m2 / g0 - c2
-        if scaled:
-            g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
-            h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
-            if coupled and not (at_rest and cfg[23] > 0.0):
-                g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
-                h00, h01, h02, h10, h11, h12, h20, h21, h22 = _coupling(st, g0, I_SK)
-            M9 = _ekf.cross9(P9, g00, g01, g02, g10, g11, g12, g20, g21, g22,
-                             h00, h01, h02, h10, h11, h12, h20, h21, h22)
-            E = _ekf.innov9(M9, g00, g01, g02, g10, g11, g12, g20, g21, g22,
-                            h00, h01, h02, h10, h11, h12, h20, h21, h22)
-            i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
-            K9 = _ekf.gain9(M9, i00, i01, i02, i11, i12, i22)
-            c0, c1, c2 = _correct9(st, K9, c0, c1, c2, y0, y1, y2)
-            P9 = _ekf.update_cov9(P9, K9, M9)
-        elif coupled and not (at_rest and cfg[23] > 0.0):
+        ea = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    r = (cfg[C_R_ACC2] + cfg[C_R_A2] * ea) / (g0 * g0)
+    if cfg[C_R_STILL] > 0.0:
+        w0 = st[I_WR]
+        w1 = st[I_WR + 1]
+        w2 = st[I_WR + 2]
+        wr = (w0 * w0 + w1 * w1 + w2 * w2) / (cfg[C_R_STILL_RATE] * cfg[C_R_STILL_RATE])
+        bb = BB9 if nine else BB6
+        vb = (st[I_P + bb[0]] + st[I_P + bb[3]] + st[I_P + bb[5]]) / 3.0
+        sb = cfg[C_R_STILL_BIAS_STD]
+        fb = 1.0 / (1.0 + vb / (sb * sb)) if sb > 0.0 else 1.0
+        r += fb * cfg[C_R_STILL] / (1.0 + wr) / (g0 * g0)
+    if raw_at_rest:
+        r = cfg[C_REST_ACC_R2] / (g0 * g0)
+    if cfg[C_DENSITY] != 0.0:
+        r /= h
+    if cfg[C_ACC_LP_S] > 0.0 and not raw_at_rest:
+        r /= st[I_W]
+    return r
+
+
+@njit(**_NB)
+def _correct(st, n, y0, y1, y2):
+    """x += K y for the n x 3 gain in GAIN (x = c, b and, n = 9, k)."""
+    K = st[I_GAIN:I_GAIN + 27]
+    for i in range(n):
+        st[I_C + i] += K[3 * i] * y0 + K[3 * i + 1] * y1 + K[3 * i + 2] * y2
+
+
+@njit(**_NB)
+def _coupling(st, g0, S):
+    """G = -S / g0 for the sensitivity at st[S:S + 9] (SLP: bias, SK: scale), row-major."""
+    f = -1.0 / g0
+    return (f * st[S], f * st[S + 1], f * st[S + 2], f * st[S + 3], f * st[S + 4], f * st[S + 5],
+            f * st[S + 6], f * st[S + 7], f * st[S + 8])
+
+
+@njit(**_NB)
+def _acc_update(st, cfg, r, nine, through_lowpass):
+    """Stage 8: z/g0 = c + v with H = [I 0] (raw sample or uncoupled low-pass), or H = [I G]
+    (G = -S/g0) through the coupled low-pass; the 9-state filter always takes H = [I G Gk]."""
+    g0 = cfg[C_G0]
+    y0 = st[I_Z] / g0 - st[I_C]
+    y1 = st[I_Z + 1] / g0 - st[I_C + 1]
+    y2 = st[I_Z + 2] / g0 - st[I_C + 2]
+    P = st[I_P:I_P + T9]
+    K = st[I_GAIN:I_GAIN + 27]
+    M = st[I_PHT:I_PHT + 27]
+    if nine:
+        g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
+        h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
+        if through_lowpass:
             g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
-            M = _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22)
-            E = _ekf.innov_lp(M, g00, g01, g02, g10, g11, g12, g20, g21, g22)
-            i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
-            K = _ekf.gain_lp(M, i00, i01, i02, i11, i12, i22)
-            c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
-            P = _ekf.update_cov_lp(P, K, M)
-        else:
-            c0, c1, c2, P = _update_direct(st, cfg, P, r, c0, c1, c2, y0, y1, y2)
+            h00, h01, h02, h10, h11, h12, h20, h21, h22 = _coupling(st, g0, I_SK)
+        _ekf.cross9(P, g00, g01, g02, g10, g11, g12, g20, g21, g22,
+                    h00, h01, h02, h10, h11, h12, h20, h21, h22, M)
+        E = _ekf.innov9(M, g00, g01, g02, g10, g11, g12, g20, g21, g22,
+                        h00, h01, h02, h10, h11, h12, h20, h21, h22)
+        i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
+        _ekf.gain9(M, i00, i01, i02, i11, i12, i22, K)
+        _correct(st, 9, y0, y1, y2)
+        _ekf.update_cov9(P, K, M)
+    elif through_lowpass:
+        g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
+        _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22, M)
+        E = _ekf.innov_lp(M, g00, g01, g02, g10, g11, g12, g20, g21, g22)
+        i00, i01, i02, i11, i12, i22 = _inv3(E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
+        _ekf.gain_lp(M, i00, i01, i02, i11, i12, i22, K)
+        _correct(st, 6, y0, y1, y2)
+        _ekf.update_cov_lp(P, K, M)
     else:
-        status = STATUS_PREDICT_ONLY
-    # ---- at rest: the low-passed gyroscope measures the bias, H = [0 I]
-    if at_rest:
-        rb = cfg[16] / h if density else cfg[16]
-        y0 = st[I_GLP] - st[3]
-        y1 = st[I_GLP + 1] - st[4]
-        y2 = st[I_GLP + 2] - st[5]
-        if scaled:
-            # the bias block of P9: (3,3) (3,4) (3,5) (4,4) (4,5) (5,5) at 24 25 26 30 31 35
-            i00, i01, i02, i11, i12, i22 = _inv3(P9[24] + rb, P9[25], P9[26], P9[30] + rb, P9[31],
-                                                 P9[35] + rb)
-            K9 = _ekf.gain_bias9(P9, i00, i01, i02, i11, i12, i22)
-            c0, c1, c2 = _correct9(st, K9, c0, c1, c2, y0, y1, y2)
-            P9 = _ekf.update_cov_bias9(P9, K9)
-        else:
-            i00, i01, i02, i11, i12, i22 = _inv3(P[15] + rb, P[16], P[17], P[18] + rb, P[19], P[20] + rb)
-            K = _ekf.gain_bias(P, i00, i01, i02, i11, i12, i22)
-            c0, c1, c2 = _correct(st, K, c0, c1, c2, y0, y1, y2)
-            P = _ekf.update_cov_bias(P, K)
+        _update_direct(st, cfg, P, K, r, y0, y1, y2)
 
-    if coupled:
-        # the low-pass was turned with the old bias estimate: move it as if turned with the new one
-        d0 = st[3] - b0
-        d1 = st[4] - b1
-        d2 = st[5] - b2
-        for i in range(3):
-            st[I_M + i] += st[I_SLP + 3 * i] * d0 + st[I_SLP + 3 * i + 1] * d1 + st[I_SLP + 3 * i + 2] * d2
-        if scaled:
-            d0 = st[I_K] - k0
-            d1 = st[I_K + 1] - k1
-            d2 = st[I_K + 2] - k2
-            for i in range(3):
-                st[I_M + i] += st[I_SK + 3 * i] * d0 + st[I_SK + 3 * i + 1] * d1 + st[I_SK + 3 * i + 2] * d2
 
-    # ---- projection onto |c| = 1:  J = blockdiag((I - u u^T) / L, I), u = c / L
+@njit(**_NB)
+def _update_direct(st, cfg, P, K, r, y0, y1, y2):
+    """H = [I 0] (6 states): S = Pcc + r I (diagonal clamped to S_CLAMP), standard or Joseph form."""
+    s00 = P[CC6[0]] + r
+    s11 = P[CC6[3]] + r
+    s22 = P[CC6[5]] + r
+    clamp = cfg[C_S_CLAMP]
+    if clamp > 0.0:
+        s00 = max(s00, clamp)
+        s11 = max(s11, clamp)
+        s22 = max(s22, clamp)
+    i00, i01, i02, i11, i12, i22 = _inv3(s00, P[CC6[1]], P[CC6[2]], s11, P[CC6[4]], s22)
+    _ekf.gain(P, i00, i01, i02, i11, i12, i22, K)
+    _correct(st, 6, y0, y1, y2)
+    if cfg[C_JOSEPH] != 0.0:
+        _ekf.update_cov_joseph(P, K, r)
+    else:
+        _ekf.update_cov(P, K)
+
+
+@njit(**_NB)
+def _zero_rate_update(st, cfg, nine, h):
+    """Stage 9: at rest the low-passed gyroscope measures the bias, H = [0 I (0)]."""
+    rb = cfg[C_REST_BIAS_R2] / h if cfg[C_DENSITY] != 0.0 else cfg[C_REST_BIAS_R2]
+    y0 = st[I_GLP] - st[I_B]
+    y1 = st[I_GLP + 1] - st[I_B + 1]
+    y2 = st[I_GLP + 2] - st[I_B + 2]
+    P = st[I_P:I_P + T9]
+    K = st[I_GAIN:I_GAIN + 27]
+    bb = BB9 if nine else BB6
+    i00, i01, i02, i11, i12, i22 = _inv3(P[bb[0]] + rb, P[bb[1]], P[bb[2]], P[bb[3]] + rb, P[bb[4]],
+                                         P[bb[5]] + rb)
+    if nine:
+        _ekf.gain_bias9(P, i00, i01, i02, i11, i12, i22, K)
+        _correct(st, 9, y0, y1, y2)
+        _ekf.update_cov_bias9(P, K)
+    else:
+        _ekf.gain_bias(P, i00, i01, i02, i11, i12, i22, K)
+        _correct(st, 6, y0, y1, y2)
+        _ekf.update_cov_bias(P, K)
+
+
+@njit(**_NB)
+def _project(st, nine, updated, ax, ay, az, g0):
+    """Stage 11: c onto |c| = 1, P <- J P J^T with J = blockdiag((I - u u^T)/L, I); the
+    non-gravitational acceleration of this sample (NaN without an update)."""
+    c0 = st[I_C]
+    c1 = st[I_C + 1]
+    c2 = st[I_C + 2]
     L = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
     u0 = c0 / L
     u1 = c1 / L
     u2 = c2 / L
-    st[0] = u0
-    st[1] = u1
-    st[2] = u2
-    if scaled:
-        _store_cov9(st, _ekf.project_cov9(P9, u0, u1, u2, L))
+    _put3(st, I_C, u0, u1, u2)
+    P = st[I_P:I_P + T9]
+    if nine:
+        _ekf.project_cov9(P, u0, u1, u2, L)
     else:
-        _store_cov(st, _ekf.project_cov(P, u0, u1, u2, L))
-
-    if status == STATUS_OK:
-        st[I_ACC] = ax - g0 * u0
-        st[I_ACC + 1] = ay - g0 * u1
-        st[I_ACC + 2] = az - g0 * u2
+        _ekf.project_cov(P, u0, u1, u2, L)
+    if updated:
+        _put3(st, I_ACC, ax - g0 * u0, ay - g0 * u1, az - g0 * u2)
     else:
-        for i in range(3):
-            st[I_ACC + i] = np.nan
+        _put3(st, I_ACC, np.nan, np.nan, np.nan)
 
-    # ---- relative yaw, from the rate corrected with the a-posteriori bias
-    v0 = gx - st[3]
-    v1 = gy - st[4]
-    v2 = gz - st[5]
-    if scaled:
+
+@njit(**_NB)
+def _yaw(st, cfg, gx, gy, gz, h, nine):
+    """Stage 12: relative yaw from the rate corrected with the a-posteriori bias (and scale):
+    published (two rows of R rebuilt from the previous yaw and c) or the turned first row."""
+    v0 = gx - st[I_B]
+    v1 = gy - st[I_B + 1]
+    v2 = gz - st[I_B + 2]
+    if nine:
         v0 *= 1.0 - st[I_K]
         v1 *= 1.0 - st[I_K + 1]
         v2 *= 1.0 - st[I_K + 2]
-    if cfg[8] == 0.0:
-        # published: rebuild two rows of R from the previous yaw and the previous c
+    if cfg[C_YAW_ROW] == 0.0:
+        pc0 = st[I_PC]
+        pc1 = st[I_PC + 1]
+        pc2 = st[I_PC + 2]
         cy = st[I_CY]
         sy = st[I_SY]
         d = math.sqrt(pc1 * pc1 + pc2 * pc2)
@@ -876,12 +639,73 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         R11 += h * (v2 * R12 - v1 * R13)
         R21 += h * (v2 * R22 - v1 * R23)
     else:
-        R11, R21 = _advance_row(st, A, v0, v1, v2, h, cfg[10] != 0.0)
+        R11, R21 = _advance_row(st, st[I_A:I_A + 9], v0, v1, v2, h, cfg[C_EXACT] != 0.0)
     st[I_YAW] = math.atan2(R21, R11)
     nr = math.sqrt(R11 * R11 + R21 * R21)
     if nr > 0.0:
         st[I_CY] = R11 / nr
         st[I_SY] = R21 / nr
+
+
+@njit(**_NB)
+def _skip(st, h):
+    """A sample without a finite gyroscope reading: nothing changes, h is carried over."""
+    st[I_PEND] += h
+    st[I_SKIP] += 1.0
+    _put3(st, I_ACC, np.nan, np.nan, np.nan)
+    return STATUS_SKIPPED
+
+
+@njit(**_NB)
+def step(st, cfg, gx, gy, gz, ax, ay, az, h):
+    """Advance the filter by one sample.
+
+    ``g*`` gyroscope (rad/s), ``a*`` accelerometer (m/s^2), ``h`` sample period (s).
+    Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer not finite) or STATUS_SKIPPED
+    (gyroscope not finite: nothing changes, h is carried over). With every option of
+    ``cfg`` off this is the published filter.
+    """
+    st[I_NSTEP] += 1.0
+    if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)):
+        return _skip(st, h)
+    h = h + st[I_PEND]
+    st[I_PEND] = 0.0
+    acc_ok = math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+    _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h)
+    nine = st[I_NINE] != 0.0
+    coupled = cfg[C_COUPLING] != 0.0 and cfg[C_ACC_LP_S] > 0.0
+    bb = BB9 if nine else BB6
+    # the rest gate uses the bias variances after the previous step
+    pb0 = st[I_P + bb[0]]
+    pb1 = st[I_P + bb[3]]
+    pb2 = st[I_P + bb[5]]
+    _predict(st, cfg, gx, gy, gz, h, nine)
+    if cfg[C_RECORD] != 0.0:
+        _record(st, nine)
+    at_rest = _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2)
+    _rest_transitions(st, cfg, at_rest, nine, coupled, h)
+    raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0
+    _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest)
+    b0 = st[I_B]
+    b1 = st[I_B + 1]
+    b2 = st[I_B + 2]
+    k0 = st[I_K]
+    k1 = st[I_K + 1]
+    k2 = st[I_K + 2]
+    status = STATUS_PREDICT_ONLY
+    if acc_ok:
+        r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)
+        _acc_update(st, cfg, r, nine, coupled and not raw_at_rest)
+        status = STATUS_OK
+    if at_rest:
+        _zero_rate_update(st, cfg, nine, h)
+    if coupled:
+        # stage 10: the low-pass was turned with the old estimates; move it as if turned with the new
+        _shift_by(st, I_SLP, st[I_B] - b0, st[I_B + 1] - b1, st[I_B + 2] - b2)
+        if nine:
+            _shift_by(st, I_SK, st[I_K] - k0, st[I_K + 1] - k1, st[I_K + 2] - k2)
+    _project(st, nine, status == STATUS_OK, ax, ay, az, cfg[C_G0])
+    _yaw(st, cfg, gx, gy, gz, h, nine)
     return status
 
 
@@ -994,6 +818,18 @@ def stream_update(buf, g, a, h):
 
 
 @njit(**_NB)
+def cov_into(st, out):
+    """The leading block of the covariance of x, as large as ``out`` (square), into ``out``."""
+    n = n_states(st)
+    m = out.shape[0]
+    for i in range(m):
+        for j in range(i, m):
+            v = st[I_P + tri(i, j, n)]
+            out[i, j] = v
+            out[j, i] = v
+
+
+@njit(**_NB)
 def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out_P, out_status):
     """Run :func:`step` over every row of ``gyr``/``acc`` and record the outputs.
 
@@ -1007,19 +843,19 @@ def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out
         out_status[k] = step(st, cfg, gyr[k, 0], gyr[k, 1], gyr[k, 2],
                              acc[k, 0], acc[k, 1], acc[k, 2], dt[k])
         for i in range(6):
-            out_x[k, i] = st[i]
-        for i in range(3):
-            out_pd[k, i] = st[I_P + 7 * (i + 3)]
+            out_x[k, i] = st[I_C + i]
+        bb = BB9 if st[I_NINE] != 0.0 else BB6
+        out_pd[k, 0] = st[I_P + bb[0]]
+        out_pd[k, 1] = st[I_P + bb[3]]
+        out_pd[k, 2] = st[I_P + bb[5]]
         for i in range(3):
             out_a[k, i] = st[I_ACC + i]
-        c0 = st[0]
-        c1 = st[1]
-        c2 = st[2]
+        c0 = st[I_C]
+        c1 = st[I_C + 1]
+        c2 = st[I_C + 2]
         out_euler[k, 0] = math.atan2(c1, c2)
         out_euler[k, 1] = math.asin(min(1.0, max(-1.0, -c0)))
         out_euler[k, 2] = st[I_YAW]
         quat_from_state(c0, c1, c2, st[I_CY], st[I_SY], out_q[k])
         if want_P:
-            for i in range(6):
-                for j in range(6):
-                    out_P[k, i, j] = st[I_P + 6 * i + j]
+            cov_into(st, out_P[k])

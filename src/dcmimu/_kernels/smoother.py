@@ -42,7 +42,7 @@ def _full(tri, M):
 
 def record_shapes(cfg) -> tuple[int, int, int]:
     """(states N, covariance triangle N(N+1)/2, F record length) of the filter that cfg runs."""
-    return (9, 45, 15) if cfg[28] > 0.0 else (6, 21, 12)
+    return (9, 45, 15) if cfg[_k.C_SCALE_P0] > 0.0 else (6, 21, 12)
 
 
 @njit(**_NB)
@@ -54,27 +54,19 @@ def forward(st, cfg, gyr, acc, dt, xm, Pm, Fr, xp, Pp, status):
     n = gyr.shape[0]
     N = xm.shape[1]
     T = Pm.shape[1]
-    R = _k.I_REC if N == 6 else _k.I_REC9
+    R = _k.I_REC
     for k in range(n):
         status[k] = _k.step(st, cfg, gyr[k, 0], gyr[k, 1], gyr[k, 2], acc[k, 0], acc[k, 1], acc[k, 2], dt[k])
         for i in range(N):
             xm[k, i] = st[R + i]
-        for i in range(3):
-            xp[k, i] = st[i]
-            xp[k, 3 + i] = st[3 + i]
+        for i in range(N):
+            xp[k, i] = st[_k.I_C + i]
         for i in range(T):
             Pm[k, i] = st[R + N + i]
         for i in range(Fr.shape[1]):
             Fr[k, i] = st[R + N + T + i]
-        if N == 6:
-            U = _k._load_cov(st)
-            for i in range(21):
-                Pp[k, i] = U[i]
-        else:
-            for i in range(3):
-                xp[k, 6 + i] = st[_k.I_K + i]
-            for i in range(45):
-                Pp[k, i] = st[_k.I_P9 + i]
+        for i in range(T):
+            Pp[k, i] = st[_k.I_P + i]
 
 
 @njit(**_NB)

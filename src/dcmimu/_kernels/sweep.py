@@ -40,7 +40,7 @@ def _sweep(cfgs, st0s, gyr, acc, dt, ref, mask, out):
             rz = ref[k, 3]
             if not (math.isfinite(rw) and math.isfinite(rx) and math.isfinite(ry) and math.isfinite(rz)):
                 continue
-            _k.quat_from_state(st[0], st[1], st[2], st[_k.I_CY], st[_k.I_SY], q)
+            _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], q)
             # q_err = q ⊗ conj(ref)
             aw, ax, ay, az = q[0], q[1], q[2], q[3]
             bw, bx, by, bz = rw, -rx, -ry, -rz

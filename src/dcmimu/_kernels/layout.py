@@ -1,0 +1,189 @@
+"""The kernel's state and configuration vectors, declared once as named slots.
+
+The compiled step keeps everything in two float64 arrays: the state ``st`` and the
+configuration ``cfg``. This module is their only declaration. From it come
+
+- the index constants (``I_<SLOT>`` into ``st``, ``C_<SLOT>`` into ``cfg``) that the kernels,
+  :mod:`dcmimu.filter` and the tests use; numba reads module-level integers as compile-time
+  constants, so a name costs nothing;
+- :func:`pack`, which fills ``cfg`` from a :class:`dcmimu.Params`;
+- :func:`describe`, the layout as a Markdown table (``docs/layout.md``).
+
+Nothing here imports the rest of the package. numba's on-disk cache does not notice a change
+to this file alone: after editing it, delete the ``__pycache__`` folders of ``_kernels``.
+"""
+
+from __future__ import annotations
+
+import math
+
+# ---- the state vector: (slot, length, meaning)
+STATE = (
+    # the filter's states x = (c, b, k): c, b and k are adjacent so that x is one block
+    ("C", 3, "c, the DCM vector: gravity direction in the sensor frame (unit)"),
+    ("B", 3, "b, gyroscope bias, rad/s"),
+    ("K", 3, "k, gyroscope scale errors (9-state filter): the rate is w = (1 - k)(g - b)"),
+    ("P", 45, "covariance of x, upper triangle row by row: 21 values (6 states) or 45 (9 states, "
+              "once NINE is 1)"),
+    ("NINE", 1, "1 once P holds the 9-state covariance (built from the 6-state one at the first step)"),
+    # relative yaw
+    ("YAW", 1, "relative yaw, rad"),
+    ("CY", 1, "cos(yaw)"),
+    ("SY", 1, "sin(yaw)"),
+    ("ROW", 3, "first row of the rotation matrix, sensor frame (yaw method \"row\")"),
+    # bookkeeping
+    ("ACC", 3, "non-gravitational acceleration a = z - g0 c, m/s^2; NaN without an update"),
+    ("PEND", 1, "time carried over from skipped gyroscope samples, s"),
+    ("SKIP", 1, "number of skipped gyroscope samples"),
+    ("NSTEP", 1, "number of steps taken"),
+    ("INIT", 1, "1 once c has been taken from the accelerometer"),
+    ("LPINIT", 1, "1 once the low-passes have been initialised"),
+    ("HLAST", 1, "cache: the sample period the three gains below were computed for, s"),
+    ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
+    ("KREST", 1, "cache: gain of the rest-detection low-passes"),
+    ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
+    # the accelerometer low-pass carried along by the gyroscope
+    ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
+    ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
+    ("SLP", 9, "S = dm/db, how m depends on the bias estimate (3x3 row-major)"),
+    ("SK", 9, "S_k = dm/dk, how m depends on the scale errors (3x3 row-major)"),
+    # rest detection
+    ("GLP", 3, "low-passed gyroscope, rad/s"),
+    ("ALP", 3, "low-passed accelerometer, m/s^2"),
+    ("DEV", 2, "low-passed squared deviations of gyroscope and accelerometer from GLP and ALP"),
+    ("AREF", 3, "ALP when the current still period began, m/s^2"),
+    ("REST_T", 1, "time still so far, s"),
+    ("REST", 1, "1 when the latest step was at rest (zero-rate update applied)"),
+    ("RESTDUR", 1, "time at rest since the rest began, s"),
+    # motion-bias memory
+    ("BSTART", 3, "the bias when motion last resumed after rest (the rest bias), rad/s"),
+    ("BVALID", 1, "1 once BSTART holds a rest bias"),
+    ("DOFF", 3, "the offset of the bias learnt in the last long-enough motion from that rest bias"),
+    ("DVALID", 1, "1 once DOFF has been learnt"),
+    ("MOVE_T", 1, "time in motion since the last rest, s"),
+    # the latest prediction, for the smoother (cfg RECORD = 1)
+    ("REC", 69, "x- (N), upper triangle of P- (N(N+1)/2), A (9) and s (3), for N = 9 also u = g - b "
+                "(3), of F = [[A, -[s]x, -[s]x diag(u)], [0, I, 0], [0, 0, I]]"),
+    # scratch: written and read within one step
+    ("PC", 3, "scratch: c after the previous step"),
+    ("U", 3, "scratch: u = g - b, bias-corrected rate before the scale errors, rad/s"),
+    ("WR", 3, "scratch: w = (1 - k) u, the rate the prediction turns with, rad/s"),
+    ("A", 9, "scratch: transition matrix of c over the step (row-major)"),
+    ("S", 3, "scratch: s of F, dc-/db = -[s]x"),
+    ("Z", 3, "scratch: the accelerometer measurement of this step, m/s^2"),
+    ("GAIN", 27, "scratch: Kalman gain (N x 3, row-major)"),
+    ("PHT", 27, "scratch: P H^T (N x 3, row-major)"),
+)
+
+#: How a configuration slot is filled from a Params field: its value, its square, 1/0 for a
+#: bool, or 1/0 for "equals this literal".
+VALUE, SQUARE, FLAG = "value", "square", "flag"
+
+# ---- the configuration vector: (slot, Params field or None for internal, how, meaning)
+CONFIG = (
+    ("G0", "g0", VALUE, "gravity, m/s^2"),
+    ("Q_DCM2", "q_dcm2", VALUE, "DCM process noise"),
+    ("Q_BIAS2", "q_bias2", VALUE, "bias process noise"),
+    ("R_ACC2", "r_acc2", VALUE, "accelerometer variance, (m/s^2)^2 (times s with DENSITY)"),
+    ("R_A2", "r_a2", VALUE, "gain of the adaptive accelerometer variance"),
+    ("S_CLAMP", "s_clamp", VALUE, "lower bound on the diagonal of S, 0 = off"),
+    ("P_INCREMENT", "p_increment", VALUE, "added to P's diagonal every step, 0 = off"),
+    ("JOSEPH", "joseph", FLAG, "1 = Joseph-form update of the direct accelerometer update"),
+    ("YAW_ROW", "yaw_method", "row", "1 = turn the first row of R (\"row\"), 0 = published yaw"),
+    ("EXACT", "prediction", "exact", "1 = exact rotation in the prediction, 0 = first order (paper)"),
+    ("DENSITY", "rate_independent", FLAG, "1 = Q = h q, R = r / h; 0 = Q = h^2 q, R per sample (paper)"),
+    ("ACC_LP_S", "acc_lowpass_s", VALUE, "time constant of the carried accelerometer low-pass, s; 0 = off"),
+    ("COUPLING", "lowpass_bias_coupling", FLAG, "1 = the low-pass coupled to the bias (S, H = [I, -S/g0])"),
+    ("P_DCM2_ACCEL", "p_dcm2_accel_init", VALUE, "variance of c once taken from the accelerometer; 0 = keep"),
+    ("Q_SCALE2", "q_scale2", VALUE, "rate-proportional DCM noise: Q_cc += q_scale2 |w|^2 (h or h^2)"),
+    ("REST_GYR", "rest_gyr_thresh", VALUE, "rest detection: gyroscope deviation threshold, rad/s; 0 = off"),
+    ("REST_ACC", "rest_acc_thresh", VALUE, "rest detection: accelerometer deviation threshold, m/s^2"),
+    ("REST_MIN_S", "rest_min_s", VALUE, "rest detection: time still before rest, s"),
+    ("REST_BIAS_R2", "rest_bias_r2", VALUE, "zero-rate measurement variance, (rad/s)^2 (times s)"),
+    ("REST_LP_S", "rest_lowpass_s", VALUE, "rest detection low-pass time constant, s"),
+    ("REST_GATE", "rest_gate", VALUE, "gate on |glp - b| in bias standard deviations; 0 = off"),
+    ("REST_RATE_TOL", "rest_rate_tol", VALUE, "rate tolerated in the gate on top of the bias std, rad/s"),
+    ("REST_GATE_BIAS_MAX", "rest_gate_bias_max", VALUE, "cap on the bias std in the gate, rad/s; 0 = none"),
+    ("REST_ACC_DRIFT", "rest_acc_drift", VALUE, "largest drift of ALP over a still period, m/s^2; 0 = off"),
+    ("REST_ACC_R2", "rest_acc_r2", VALUE, "accelerometer variance at rest (raw sample); 0 = as in motion"),
+    ("MOTION_BIAS_VAR", "motion_bias_std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
+    ("MEMORY_S", "motion_bias_memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
+    ("SCALE_P0", "gyr_scale_std", SQUARE, "prior variance of the scale errors; 0 = the 6-state filter"),
+    ("Q_SCALE_K", "q_gyr_scale2", VALUE, "random walk of the scale errors"),
+    ("R_STILL", "r_acc2_still", VALUE, "extra accelerometer variance while turning slowly; 0 = off"),
+    ("R_STILL_RATE", "r_still_rate", VALUE, "rate at which that extra variance has halved, rad/s"),
+    ("R_STILL_BIAS_STD", "r_still_bias_std", VALUE, "bias std at which it has halved again, rad/s; 0 = no fade"),
+    ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
+    ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
+)
+
+
+def _offsets(decl) -> tuple[dict[str, int], int]:
+    off, n = {}, 0
+    for row in decl:
+        off[row[0]] = n
+        n += row[1]
+    return off, n
+
+
+STATE_OFFSETS, ST_LEN = _offsets(STATE)
+CONFIG_INDEX = {row[0]: k for k, row in enumerate(CONFIG)}
+CFG_LEN = len(CONFIG)
+#: Length of REC for N states: x-, P- triangle, A, s (and u with N = 9).
+REC_LEN6 = 6 + 21 + 9 + 3
+REC_LEN9 = 9 + 45 + 9 + 3 + 3
+
+for _name, _off in STATE_OFFSETS.items():
+    globals()["I_" + _name] = _off
+for _name, _k in CONFIG_INDEX.items():
+    globals()["C_" + _name] = _k
+
+__all__ = (["ST_LEN", "CFG_LEN", "REC_LEN6", "REC_LEN9", "tri"] + ["I_" + s for s in STATE_OFFSETS]
+           + ["C_" + s for s in CONFIG_INDEX])
+
+
+def tri(i: int, j: int, n: int) -> int:
+    """Position of entry (i, j), i <= j, in the upper triangle of an n x n matrix, row by row."""
+    return i * n - i * (i - 1) // 2 + (j - i)
+
+
+def pack(params) -> list[float]:
+    """The configuration vector of ``params`` (internal slots 0), as a list of CFG_LEN floats."""
+    cfg = [0.0] * CFG_LEN
+    for k, (slot, field, how, _doc) in enumerate(CONFIG):
+        if field is None:
+            continue
+        v = getattr(params, field)
+        if how == VALUE:
+            cfg[k] = float(v)
+        elif how == SQUARE:
+            cfg[k] = float(v) ** 2
+        elif how == FLAG:
+            cfg[k] = 1.0 if v else 0.0
+        else:
+            cfg[k] = 1.0 if v == how else 0.0
+        if not math.isfinite(cfg[k]):
+            raise ValueError(f"configuration slot {slot} from Params.{field} is not finite")
+    return cfg
+
+
+def describe() -> str:
+    """The two layouts as Markdown (the text of docs/layout.md)."""
+    lines = ["# Kernel layout", "",
+             "Generated from `src/dcmimu/_kernels/layout.py` by `python -m dcmimu._kernels.layout`; "
+             "a test checks that this file is current.", "",
+             f"## State vector `st` ({ST_LEN} float64)", "", "| slot | index | length | meaning |",
+             "|---|---|---|---|"]
+    for name, size, doc in STATE:
+        lines.append(f"| `I_{name}` | {STATE_OFFSETS[name]} | {size} | {doc} |")
+    lines += ["", f"## Configuration vector `cfg` ({CFG_LEN} float64)", "",
+              "| slot | index | from `Params` | meaning |", "|---|---|---|---|"]
+    for k, (name, field, how, doc) in enumerate(CONFIG):
+        src = "(internal)" if field is None else {VALUE: f"`{field}`", SQUARE: f"`{field}`²",
+                                                 FLAG: f"`{field}` (1/0)"}.get(how, f"`{field} == \"{how}\"`")
+        lines.append(f"| `C_{name}` | {k} | {src} | {doc} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(describe(), end="")
