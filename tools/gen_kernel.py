@@ -312,7 +312,7 @@ def generate() -> str:
             'The functions ending in 9 are those of the nine-state filter (c, b, k): P is its 45-value\n'
             'upper triangle, p00 ... p88 row by row, and K, M are 9x3.\n"""\n\n'
             "from numba import njit\n\n"
-            '_NB = dict(cache=True, nogil=True, error_model="numpy", inline="always")\n')
+            '_NB = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)\n')
     return head + "\n".join(parts) + "\n"
 
 

@@ -8,7 +8,7 @@ upper triangle, p00 ... p88 row by row, and K, M are 9x3.
 
 from numba import njit
 
-_NB = dict(cache=True, nogil=True, error_model="numpy", inline="always")
+_NB = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 
 
 @njit(**_NB)

@@ -29,7 +29,10 @@ STATUS_OK = 0
 STATUS_PREDICT_ONLY = 1
 STATUS_SKIPPED = 2
 
-_NB = dict(cache=True, nogil=True, error_model="numpy")
+# _nrt=False: these kernels allocate nothing, and without numba's reference counting the
+# stage functions can pass ``st`` and take views of it for free (with it, the atomic
+# increments and decrements cost 0.1-0.2 us a step)
+_NB = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
 #: Position of (i, j), i <= j, in an n x n upper triangle (compiled, for the kernels).
 tri = njit(**_NB)(_tri)
 
@@ -176,10 +179,11 @@ def init_state(st, c, b, p_dcm2, p_bias2):
 def _init_cov9(st, p_scale2):
     """Turn the 6-state triangle in P into the 9-state one; the scale errors uncorrelated,
     variance p_scale2."""
-    old = st[I_P:I_P + T6].copy()
+    for i in range(T6):  # the old triangle to scratch first: the new one overwrites it
+        st[I_GAIN + i] = st[I_P + i]
     for i in range(9):
         for j in range(i, 9):
-            st[I_P + tri(i, j, 9)] = old[tri(i, j, 6)] if j < 6 else (p_scale2 if i == j else 0.0)
+            st[I_P + tri(i, j, 9)] = st[I_GAIN + tri(i, j, 6)] if j < 6 else (p_scale2 if i == j else 0.0)
     st[I_NINE] = 1.0
 
 
