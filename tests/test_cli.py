@@ -91,3 +91,32 @@ def test_import_stays_light():
     code = "import sys, dcmimu; print('matplotlib' in sys.modules, 'h5py' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
+
+
+def test_first_run_says_once_that_it_compiles(tmp_path, monkeypatch):
+    """Before the compiled filter is cached the CLI says so on stderr; once cached, nothing."""
+    import dcmimu.filter as fm
+
+    p, *_ = _csv(tmp_path)
+    for cached, expect in ((False, True), (True, False)):
+        monkeypatch.setattr(fm, "kernels_compiled", lambda c=cached: c)
+        try:
+            runner = CliRunner(mix_stderr=False)  # click 8.1
+        except TypeError:
+            runner = CliRunner()  # click >= 8.2 keeps stderr apart by itself
+        r = runner.invoke(main, ["run", str(p), "-o", str(tmp_path / "o.csv")])
+        assert r.exit_code == 0, r.output
+        assert ("compiling the filter" in r.stderr) is expect
+        assert "compiling" not in r.stdout
+
+
+def test_kernels_compiled_looks_at_the_cache(tmp_path):
+    """An empty numba cache directory means the filter is not compiled yet (checked in a new
+    process, as a user's first run would be)."""
+    import subprocess
+    import sys
+
+    code = "import dcmimu.filter as f; print(f.kernels_compiled())"
+    env = dict(__import__("os").environ, NUMBA_CACHE_DIR=str(tmp_path / "empty"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.stdout.strip() == "False", out.stderr

@@ -136,14 +136,23 @@ def _lazy_progress(desc: str):
     return cb, close
 
 
+#: Subcommands that run the compiled filter (and so compile it on a machine's first run).
+_FILTER_COMMANDS = {"run", "demo", "benchmark", "batch", "reproduce", "tune"}
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="dcmimu")
-def main() -> None:
+@click.pass_context
+def main(ctx: click.Context) -> None:
     """Attitude (roll, pitch, relative yaw) and gyroscope biases from a 6-axis IMU.
 
     The DCM-IMU Kalman filter of Hyyti & Visala (2015). Start with `dcmimu demo`,
     then `dcmimu run YOUR_LOG.csv`. Units inside are SI: rad/s, m/s^2, s.
     """
+    from dcmimu.filter import kernels_compiled
+
+    if ctx.invoked_subcommand in _FILTER_COMMANDS and not kernels_compiled():
+        click.echo("dcmimu: compiling the filter for this machine (first run only, about 15 s) ...", err=True)
 
 
 @main.command(epilog=EXAMPLES_RUN)

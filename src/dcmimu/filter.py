@@ -11,6 +11,7 @@ yaw is relative (starts at 0) and wraps to (−π, π].
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import dataclass
 from typing import Callable, Literal, Optional, Union
@@ -103,6 +104,17 @@ class Result:
         from dcmimu.io.writers import to_dataframe
 
         return to_dataframe(self, t=t, frame=frame, quat_order=quat_order)
+
+
+def kernels_compiled() -> bool:
+    """Whether the compiled filter is already in numba's on-disk cache for this machine, so
+    that the first call does not compile it (about 15 s on a new machine). True when it cannot
+    be told."""
+    try:
+        index = _k.run_batch._cache._cache_file._index_path  # numba internals: guarded
+    except AttributeError:
+        return True
+    return os.path.exists(index)
 
 
 def _config(params: Optional[Params], init: str) -> tuple[Params, np.ndarray]:
