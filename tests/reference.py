@@ -1,4 +1,4 @@
-"""A plain, matrix-form implementation of SPEC §1, written independently of the kernel.
+"""A plain, matrix-form implementation of docs/equations.md §1–5, written independently of the kernel.
 
 Slow on purpose: numpy matrices exactly as the equations read (unnormalised measurement
 z = g0 c + v, H = [g0 I 0], Joseph form, projection J, yaw from sin/cos of the previous

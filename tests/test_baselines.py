@@ -39,7 +39,7 @@ def test_all_three_track_calibrated_motion():
 
 
 def test_gyro_bias_hurts_baselines_not_dcm():
-    """SPEC §1: with a constant gyro bias under rotation DCM-IMU's tilt stays small."""
+    """docs/equations.md §1–5: with a constant gyro bias under rotation DCM-IMU's tilt stays small."""
     gyr, acc, dt, cs = synthetic_motion(n=30000, seed=22, bias=np.radians([3.0, 3.0, 3.0]))
     errs = {}
     for name, res in (("dcm", estimate(gyr, acc, dt=dt)), ("madgwick", madgwick(gyr, acc, dt=dt)),

@@ -1,4 +1,4 @@
-"""Calibration on simulated devices with known parameters (SPEC §2)."""
+"""Calibration on simulated devices with known parameters (docs/equations.md §7)."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""The paper's qualitative claims (SPEC §1) on simulated data with fixed seeds, and the report."""
+"""The paper's qualitative claims (docs/equations.md §1–5) on simulated data with fixed seeds, and the report."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Compiled Madgwick and Mahony IMU filters (gyroscope + accelerometer), as in SPEC §1.
+"""Compiled Madgwick and Mahony IMU filters (gyroscope + accelerometer), as in docs/equations.md §1–5.
 
 Quaternion q = (q0, q1, q2, q3), sensor → earth (z up), Hamilton product.
 Non-finite gyroscope samples are skipped (time carried over), non-finite or zero

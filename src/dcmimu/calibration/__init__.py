@@ -1,4 +1,4 @@
-"""Sensor calibration (SPEC §2): the 24-parameter temperature model, the six-position
+"""Sensor calibration (docs/equations.md §7): the 24-parameter temperature model, the six-position
 accelerometer fit (Won & Golnaraghi), gyroscope fits against a reference rate or from
 static data, both temperature strategies, static-segment detection, and calibration files.
 

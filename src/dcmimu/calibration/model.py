@@ -1,4 +1,4 @@
-"""The 24-parameter temperature model (SPEC §2) and the fits that estimate it.
+"""The 24-parameter temperature model (docs/equations.md §7) and the fits that estimate it.
 
 Per axis i of each sensor, with the smoothed temperature T (°C)::
 
@@ -18,7 +18,7 @@ import numpy as np
 
 from dcmimu.errors import InputError
 
-#: Leave out reference rates below this (rad/s) in the gyroscope fit (SPEC §2).
+#: Leave out reference rates below this (rad/s) in the gyroscope fit (docs/equations.md §7).
 MIN_REFERENCE_RATE = 0.0055
 
 
@@ -210,7 +210,7 @@ def check_poses(means: np.ndarray, g0: float) -> None:
 
 
 def six_position(means: np.ndarray, g0: float, tol: float = 1e-6, max_iter: int = 200) -> AccelFit:
-    """Accelerometer bias and gain from static pose means (Won & Golnaraghi 2010, SPEC §2).
+    """Accelerometer bias and gain from static pose means (Won & Golnaraghi 2010, docs/equations.md §7).
 
     With the current B, G: A = (S − B)/G per pose, E = |A|² − g0²; least squares
     [A_x² A_y² A_z² A_x A_y A_z]·k = E; G ← G·√|1/(1 − k₁…₃)|,

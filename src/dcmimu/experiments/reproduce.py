@@ -1,7 +1,7 @@
-"""The paper's experiments (SPEC §3) on simulated devices and on BROAD, as data for a report.
+"""The paper's experiments (docs/equations.md §8) on simulated devices and on BROAD, as data for a report.
 
 :func:`run` computes everything and returns a :class:`Reproduction`; :func:`write_report`
-draws the figures and writes ``report.md``. Error conventions (SPEC §3): yaw, pitch and roll
+draws the figures and writes ``report.md``. Error conventions (docs/equations.md §8): yaw, pitch and roll
 of estimate and truth (ZYX); yaw unwrapped, then the initial yaw offset (at the first
 evaluated sample) removed; RMSE in degrees over the evaluated samples.
 """
@@ -43,7 +43,7 @@ def methods() -> dict[str, Method]:
 
 
 def euler_errors(q_est: np.ndarray, q_true: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(M, 3) yaw, pitch, roll errors in degrees over ``mask`` (SPEC §3 conventions)."""
+    """(M, 3) yaw, pitch, roll errors in degrees over ``mask`` (docs/equations.md §8 conventions)."""
     ok = np.asarray(mask, bool) & np.isfinite(q_true).all(1) & np.isfinite(q_est).all(1)
     e_est = euler_from_quat(q_est[ok])
     e_true = euler_from_quat(q_true[ok])
@@ -203,7 +203,7 @@ def table4(device, rate: float = 100.0, temperatures=(15.0, 35.0)) -> dict:
 
 
 def check_claims(rep: Reproduction) -> list:
-    """The qualitative claims of SPEC §1, evaluated on the results."""
+    """The qualitative claims of docs/equations.md §1–5, evaluated on the results."""
     out = []
     t2 = rep.tables["rotation"]
     t3 = rep.tables["acceleration"]
@@ -257,7 +257,7 @@ def write_report(rep: Reproduction, out_dir: str | pathlib.Path) -> pathlib.Path
     d.mkdir(parents=True, exist_ok=True)
     figs = plots.reproduction_figures(rep, d)
     L = ["# DCM-IMU: the paper's experiments, reproduced", "",
-         "Hyyti & Visala (2015), §4, with the protocol of SPEC §3: simulated devices A (industrial, "
+         "Hyyti & Visala (2015), §4, with the protocol of docs/equations.md §8: simulated devices A (industrial, "
          "like the paper's MicroStrain Inertia-Link) and B (hobby board, like its SparkFun 6DOF), "
          "and the real BROAD recordings. The simulated devices are calibrated at 25 °C (`dcmimu.simulate.CALIBRATED`: "
          "small residual bias and gain errors, noise, bias random walk and quantisation remain), as the paper's "

@@ -3,7 +3,7 @@
 Trajectories (:mod:`.trajectories`): the paper's rotation test and acceleration test, a
 static warm-up, and smooth random motion. Sensors (:mod:`.sensor`): white noise, constant
 and random-walk bias, bias and gain linear in temperature (the 24-parameter model of
-SPEC §2), misalignment, quantisation; device presets ``DEVICE_A`` (industrial) and
+docs/equations.md §7), misalignment, quantisation; device presets ``DEVICE_A`` (industrial) and
 ``DEVICE_B`` (hobby board). Timing: sample-time jitter and dropped samples. Everything
 is seeded and deterministic.
 

@@ -1,11 +1,11 @@
 """Sensor error model and the two device presets of the paper's experiments.
 
-Per axis i of each sensor, with the (smoothed) temperature T in °C (SPEC §2):
+Per axis i of each sensor, with the (smoothed) temperature T in °C (docs/equations.md §7):
 
     measured_i = gain_i(T) · (M · true)_i + bias_i(T) + random walk + white noise,
     bias_i(T) = bias_slope_i · T + bias_offset_i,   gain_i(T) = gain_slope_i · T + gain_offset_i
 
-so that ``(measured − bias(T)) / gain(T)`` is the calibration of SPEC §2 (24 parameters for
+so that ``(measured − bias(T)) / gain(T)`` is the calibration of docs/equations.md §7 (24 parameters for
 the two sensors). M is an optional small misalignment rotation; the result is optionally
 quantised to the sensor's LSB. White noise is given as a density (per √Hz), so its
 per-sample standard deviation is density/√h.
@@ -94,7 +94,7 @@ class Device:
         return np.asarray(self.gyr_bias_slope) * temperature + np.asarray(self.gyr_bias_offset)
 
     def calibration_parameters(self) -> dict:
-        """The 24 parameters, in the layout of a calibration file (SPEC §2)."""
+        """The 24 parameters, in the layout of a calibration file (docs/equations.md §7)."""
         return {s: {k: list(getattr(self, f"{s}_{k}")) for k in ("bias_slope", "bias_offset", "gain_slope",
                                                                   "gain_offset")} for s in ("gyr", "acc")}
 
