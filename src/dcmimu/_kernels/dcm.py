@@ -107,9 +107,9 @@ def _inv3(s00, s01, s02, s11, s12, s22):
 @njit(**_NB)
 def _set_dcm(st, c1, c2, c3):
     """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
-    st[0] = c1
-    st[1] = c2
-    st[2] = c3
+    st[I_C] = c1
+    st[I_C + 1] = c2
+    st[I_C + 2] = c3
     d = math.sqrt(c2 * c2 + c3 * c3)
     cy = st[I_CY]
     sy = st[I_SY]
@@ -729,9 +729,9 @@ def _advance_row(st, B, v0, v1, v2, h, exact):
         n0 = r0 + h * (r1 * v2 - r2 * v1)
         n1 = r1 + h * (r2 * v0 - r0 * v2)
         n2 = r2 + h * (r0 * v1 - r1 * v0)
-    u0 = st[0]
-    u1 = st[1]
-    u2 = st[2]
+    u0 = st[I_C]
+    u1 = st[I_C + 1]
+    u2 = st[I_C + 2]
     dp = n0 * u0 + n1 * u1 + n2 * u2
     n0 -= dp * u0
     n1 -= dp * u1

@@ -150,9 +150,9 @@ def yaw_pass(xs, gyr, dt, status, out_euler, out_q):
         elif k > 0:
             h = dt[k] + pend
             pend = 0.0
-            st[0] = c0
-            st[1] = c1
-            st[2] = c2
+            st[_k.I_C] = c0
+            st[_k.I_C + 1] = c1
+            st[_k.I_C + 2] = c2
             v0 = gyr[k, 0] - xs[k, 3]
             v1 = gyr[k, 1] - xs[k, 4]
             v2 = gyr[k, 2] - xs[k, 5]
