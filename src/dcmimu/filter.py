@@ -447,7 +447,8 @@ class DCMIMU:
     @property
     def bias_std(self) -> np.ndarray:
         """Standard deviation of the bias estimate, rad/s."""
-        d = np.diagonal(_full_cov(self._st, self._cfg))[3:6]
+        bb = _k.BB9 if self._st[_k.I_NINE] != 0.0 else _k.BB6
+        d = self._st[_k.I_P + np.array([bb[0], bb[3], bb[5]])]  # the three bias variances
         return np.sqrt(np.maximum(d, 0.0))
 
     @property

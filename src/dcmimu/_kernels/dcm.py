@@ -53,22 +53,6 @@ def n_states(st):
 
 
 @njit(**_NB)
-def bias_var(st, i):
-    """Variance of bias axis i (0..2) in the current covariance."""
-    n = n_states(st)
-    return st[I_P + tri(3 + i, 3 + i, n)]
-
-
-@njit(**_NB)
-def cov_entry(st, i, j):
-    """Entry (i, j) of the covariance of x (either order)."""
-    n = n_states(st)
-    if i > j:
-        i, j = j, i
-    return st[I_P + tri(i, j, n)]
-
-
-@njit(**_NB)
 def rotation(w0, w1, w2, h):
     """Transition matrix A (row-major 9-tuple) of a vector fixed in the world, seen from a
     frame turning at w (rad/s) for h (s): v(t + h) = A v(t), A = exp(-[w]x h) exactly."""

@@ -129,8 +129,7 @@ def _offsets(decl) -> tuple[dict[str, int], int]:
 STATE_OFFSETS, ST_LEN = _offsets(STATE)
 CONFIG_INDEX = {row[0]: k for k, row in enumerate(CONFIG)}
 CFG_LEN = len(CONFIG)
-#: Length of REC for N states: x-, P- triangle, A, s (and u with N = 9).
-REC_LEN6 = 6 + 21 + 9 + 3
+#: Length of REC for the 9-state filter: x-, P- triangle, A, s and u (the 6-state record is shorter).
 REC_LEN9 = 9 + 45 + 9 + 3 + 3
 
 for _name, _off in STATE_OFFSETS.items():
@@ -138,7 +137,7 @@ for _name, _off in STATE_OFFSETS.items():
 for _name, _k in CONFIG_INDEX.items():
     globals()["C_" + _name] = _k
 
-__all__ = (["ST_LEN", "CFG_LEN", "REC_LEN6", "REC_LEN9", "tri"] + ["I_" + s for s in STATE_OFFSETS]
+__all__ = (["ST_LEN", "CFG_LEN", "REC_LEN9", "tri"] + ["I_" + s for s in STATE_OFFSETS]
            + ["C_" + s for s in CONFIG_INDEX])
 
 

@@ -42,7 +42,8 @@ def _full(tri, M):
 
 def record_shapes(cfg) -> tuple[int, int, int]:
     """(states N, covariance triangle N(N+1)/2, F record length) of the filter that cfg runs."""
-    return (9, 45, 15) if cfg[_k.C_SCALE_P0] > 0.0 else (6, 21, 12)
+    N = 9 if cfg[_k.C_SCALE_P0] > 0.0 else 6
+    return N, N * (N + 1) // 2, 9 + 3 + (3 if N == 9 else 0)  # F record: A, s (and u)
 
 
 @njit(**_NB)
