@@ -412,18 +412,22 @@ def test_lowpass_sensitivity_matches_finite_differences():
 
 @pytest.mark.parametrize("seed", [3, 4])
 def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
-    """Started in motion with +5/-4/+6 deg/s of bias: the coupled low-pass (default) reaches a much
-    smaller tilt error than the same filter without the coupling, and learns the bias."""
+    """Started in motion with +5/-4/+6 deg/s of bias and a prior wide enough for it (20 deg/s,
+    no hold): the coupled low-pass reaches a much smaller tilt error than the same filter
+    without the coupling, and learns the bias. The default (3 deg/s prior, hold) learns it too."""
     from dcmimu.experiments.metrics import rmse
     from dcmimu.simulate import simulate
     bias = np.radians([5.0, -4.0, 6.0])
     s = simulate(60, 200.0, motion="mixed", seed=seed, rest_s=0.0, gyr_bias=bias)
-    on = estimate(s.gyr, s.acc, t=s.t)
-    off = estimate(s.gyr, s.acc, t=s.t, params=Params(lowpass_bias_coupling=False))
+    wide = Params(p_bias2_init=np.radians(20.0) ** 2, bias_hold=0.0)
+    on = estimate(s.gyr, s.acc, t=s.t, params=wide)
+    off = estimate(s.gyr, s.acc, t=s.t, params=wide.replace(lowpass_bias_coupling=False))
     e_on = rmse(on.quat, s.quat, s.movement).inclination
     e_off = rmse(off.quat, s.quat, s.movement).inclination
     assert e_on < 0.8 and e_on < 0.6 * e_off
     assert np.max(np.abs(on.bias[-1] - bias)) < np.radians(0.1)
+    default = estimate(s.gyr, s.acc, t=s.t)
+    assert np.max(np.abs(default.bias[-1] - bias)) < np.radians(0.3)
 
 
 def test_bias_variance_rises_when_motion_resumes():
@@ -749,7 +753,7 @@ def test_still_variance_slows_corrections_only_when_turning_slowly(scale_std):
 def test_still_variance_fades_while_the_bias_is_unknown():
     """With the bias uncertain by 20 deg/s (cold start) the extra variance is faded out: the
     correction is as fast as without it; not faded (r_still_bias_std = 0) it is slower."""
-    cold = Params(p_bias2_init=math.radians(20.0) ** 2)
+    cold = Params(p_bias2_init=math.radians(20.0) ** 2, bias_hold=0.0)
     flat = _tilt_decay(cold.replace(r_acc2_still=0.0), 0.05, n=400)
     assert abs(_tilt_decay(cold, 0.05, n=400) - flat) < 0.05 * flat
     assert _tilt_decay(cold.replace(r_still_bias_std=0.0), 0.05, n=400) > 2.0 * flat

@@ -47,6 +47,8 @@ def test_every_configuration_slot_is_written_exactly_once():
         elif isinstance(v, str):
             other = {"yaw_method": "published", "prediction": "first_order"}[field]
             changed = Params().replace(**{field: other})
+        elif field == "bias_hold":  # a fraction in [0, 1]
+            changed = Params().replace(**{field: 0.5 * v})
         else:
             changed = Params().replace(**{field: v * 1.5 + 0.1})
         diff = np.flatnonzero(np.array(L.pack(changed)) != base)

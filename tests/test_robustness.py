@@ -22,11 +22,18 @@ def test_same_parameters_from_100_hz_to_1_khz(rate):
     assert e < 0.3 and 0.5 < e / e_ref < 2.0
 
 
+def _bias_std_bound(params: Params) -> float:
+    """The prior bias std, plus what its random walk may add before the data inform the bias:
+    the accelerometer does not teach it while it does not follow gravity (bias_hold), and at
+    rest the zero-rate update starts after rest_min_s."""
+    return float(np.sqrt(params.p_bias2_init + params.q_bias2 * 10.0) * (1 + 1e-6))
+
+
 def test_spins_up_to_2000_deg_s():
     s = simulate(30, 1000.0, motion="rotation", seed=6, max_rate_deg_s=2000.0, rest_s=10.0)
     res = estimate(s.gyr, s.acc, t=s.t)
     assert np.percentile(np.degrees(np.linalg.norm(s.rate_true, axis=1)), 99) > 1000
-    assert np.isfinite(res.quat).all() and np.all(res.bias_std <= np.sqrt(Params().p_bias2_init) * (1 + 1e-6))
+    assert np.isfinite(res.quat).all() and np.all(res.bias_std <= _bias_std_bound(Params()))
     assert rmse(res.quat, s.quat, s.movement).inclination < 0.5
     assert _incl(Params.paper(), s) > 5 * rmse(res.quat, s.quat, s.movement).inclination
     # the simulated gyroscope has no scale error: fast spins must not invent one
@@ -53,7 +60,7 @@ def test_two_hours_at_rest_keep_P_bounded():
         assert np.isfinite(res.quat).all()
         assert np.degrees(np.arccos(min(1.0, res.dcm[-1] @ c))) < 0.05
         # the variance never grows past its start, and stays positive
-        assert np.all(res.bias_std <= np.sqrt(params.p_bias2_init) * (1 + 1e-6)) and np.all(res.bias_std[-1] > 0)
+        assert np.all(res.bias_std <= _bias_std_bound(params)) and np.all(res.bias_std[-1] > 0)
         f = DCMIMU(params)  # the streaming filter over the same two hours: the final P is valid
         for k in range(n):
             f.update(gyr[k], acc[k], 0.01)

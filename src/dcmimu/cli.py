@@ -313,6 +313,117 @@ def broad(directory, estimators, bias, from_motion, trials, shift_ms, out) -> No
             click.echo("wrote " + ", ".join(str(p) for p in paths + [png]), err=True)
 
 
+EXAMPLES_FILES = """
+\b
+Examples:
+  dcmimu benchmark files ../shared/data/vehicles
+  dcmimu benchmark files flight.ulg robot.bag trial.hdf5 --out bench/
+  dcmimu benchmark files log.csv --estimators dcmimu,vqf --plot
+\b
+Inputs: BROAD HDF5/MAT (opt_quat; errors over the movement phase), ROS bags (the
+sensor_msgs/Imu orientation, e.g. a magnetometer-aided IMU's own estimate), PX4 ULogs
+(vehicle_attitude, interpolated to the IMU samples), CSVs with columns ref_qw, ref_qx,
+ref_qy, ref_qz (sensor to navigation, z up). A directory means every such file in it.
+\b
+Per file and estimator: inclination RMSE and yaw-change RMSE (deg; the heading offset at
+the first evaluated sample removed, so a 6-axis filter's relative yaw can be compared),
+and the largest |bias| on each axis (deg/s) with the time it happened. With --out: a
+CSV, a JSON and, with --plot, a figure of yaw change and bias over time per file.
+Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-paper, and when installed
+(pip install 'dcmimu[compare]') vqf, vqf-offline, imufusion.
+"""
+
+
+def _recording_benchmark(cases, estimators, out, plot, stem):
+    from dcmimu.experiments import recordings as rb
+
+    names = [n.strip() for n in estimators.split(",") if n.strip()]
+    ests = rb.estimators(names)
+    missing = [n for n in names if n not in ests]
+    if missing:
+        click.echo(f"note: not installed, left out: {', '.join(missing)} (pip install 'dcmimu[compare]')", err=True)
+    if plot and not out:
+        raise InputError("--plot needs --out DIR (the figures are written there)")
+    if out:
+        _writable_dir(out)
+    from tqdm import tqdm
+
+    keep = {} if plot else None
+    with tqdm(total=len(cases) * len(ests), desc="benchmark", unit="run", file=sys.stderr) as bar:
+        tab = rb.evaluate(cases, ests, progress=lambda c, e: bar.update(1), keep=keep)
+    click.echo(rb.format_table(tab))
+    if out:
+        paths = rb.save(tab, out, stem=stem)
+        if plot:
+            for c in cases:
+                png = pathlib.Path(out) / f"{stem}-{pathlib.Path(c.name).stem}.png"
+                rb.plot_case(c, keep[c.name], png)
+                paths.append(png)
+        click.echo("wrote " + ", ".join(str(p) for p in paths), err=True)
+
+
+def _writable_dir(out) -> None:
+    d = pathlib.Path(out)
+    if d.exists() and not d.is_dir():
+        raise InputError(f"--out {d}: exists and is not a directory")
+    if not d.exists() and not d.parent.exists():
+        raise InputError(f"--out {d}: the parent directory {d.parent} does not exist")
+
+
+@benchmark.command(epilog=EXAMPLES_FILES)
+@click.argument("paths", nargs=-1, required=True, type=click.Path())
+@click.option("--estimators", default="dcmimu,dcmimu-smooth,dcmimu-paper,vqf,imufusion", show_default=True,
+              help="Comma-separated names (peers that are not installed are left out).")
+@click.option("--topic", help="ULog message or ROS topic of the IMU, when a file has several.")
+@click.option("--out", "out", type=click.Path(file_okay=False), help="Write recordings.csv and recordings.json here.")
+@click.option("--plot", is_flag=True, help="With --out: one figure per file (yaw change and bias over time).")
+def files(paths, estimators, topic, out, plot) -> None:
+    """Errors of each estimator on your own recordings with a reference (PATHS: files or directories)."""
+    from dcmimu.experiments import recordings as rb
+
+    with _user_errors():
+        cases = rb.load_cases(paths, topic=topic)
+        _recording_benchmark(cases, estimators, out, plot, "recordings")
+
+
+EXAMPLES_PLATFORMS = """
+\b
+Examples:
+  dcmimu benchmark platforms
+  dcmimu benchmark platforms --platforms vehicle --rates 30,50 --grades consumer --plot --out sim/
+\b
+Simulated platforms (dcmimu.simulate.platforms) with exact truth: a ground vehicle moving
+from t = 0 (loops and figure-eights at 2-5 m/s2 lateral acceleration, braking, one stop,
+engine and road vibration), a multirotor (hover with motor vibration, then aggressive
+flight) and a handheld sensor (turned in every direction while walking). Sensor grades:
+consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s) and industrial. Besides the
+errors, the bias error after the first 10 s of motion and beyond the true offset's size.
+"""
+
+
+@benchmark.command(epilog=EXAMPLES_PLATFORMS)
+@click.option("--platforms", default="vehicle,multirotor,handheld", show_default=True)
+@click.option("--rates", default="30,50,100,200,1000", show_default=True, help="Sampling rates, Hz.")
+@click.option("--grades", default="consumer,industrial", show_default=True)
+@click.option("--seeds", default="0", show_default=True, help="Comma-separated seeds (trajectory and sensor draw).")
+@click.option("--estimators", default="dcmimu,dcmimu-paper,vqf", show_default=True)
+@click.option("--out", "out", type=click.Path(file_okay=False), help="Write platforms.csv and platforms.json here.")
+@click.option("--plot", is_flag=True, help="With --out: one figure per case.")
+def platforms(platforms, rates, grades, seeds, estimators, out, plot) -> None:
+    """Errors of each estimator on simulated vehicles, multirotors and handheld sensors."""
+    from dcmimu.experiments import recordings as rb
+
+    with _user_errors():
+        try:
+            rs = [float(r) for r in rates.split(",") if r.strip()]
+            ss = [int(s) for s in seeds.split(",") if s.strip()]
+        except ValueError:
+            raise InputError("--rates takes numbers and --seeds integers, comma-separated") from None
+        cases = rb.platform_cases([p.strip() for p in platforms.split(",") if p.strip()], rs,
+                                  [g.strip() for g in grades.split(",") if g.strip()], ss)
+        _recording_benchmark(cases, estimators, out, plot, "platforms")
+
+
 EXAMPLES_SIM = """
 \b
 Examples:

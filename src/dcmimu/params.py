@@ -62,10 +62,12 @@ class Params:
         the accelerometer keeps its weight until the bias is learnt. 0 = not faded.
     p_dcm2_init, p_bias2_init : float
         Initial variance of the DCM states (dimensionless) and of the biases, (rad/s)².
-        The default bias prior is σ = 20 °/s: the zero-rate offset of consumer MEMS
-        gyroscopes before calibration is specified as ±10 to ±40 °/s (e.g. ±40 °/s for
-        the ITG-3200, ±20 °/s for the MPU-6050), so an unknown device may start with a
-        bias of several °/s (paper: 0.1² (rad/s)², σ = 5.7 °/s).
+        The default bias prior is σ = 3 °/s: datasheets give worst cases of ±10 to ±40 °/s
+        for consumer MEMS gyroscopes, but the parts people use sit mostly within a few °/s
+        (the simulated consumer grade draws ±5 °/s). A wider prior (it was 20 °/s) lets
+        the bias absorb whatever acceleration the accelerometer shows in the first seconds
+        of motion (6–12 °/s on robots and drones). At rest the zero-rate update measures
+        the bias directly, whatever the prior (paper: 0.1² (rad/s)², σ = 5.7 °/s).
     p_dcm2_accel_init : float
         Variance of the DCM states once c has been taken from the first accelerometer
         sample (``init="accel"``): that sample is off by the acceleration at that moment,
@@ -173,6 +175,32 @@ class Params:
     q_gyr_scale2 : float
         Random walk of the scale errors, 1/s (1/s² per sample without
         ``rate_independent``); 0 = constant scale errors.
+    bias_hold : float
+        Fraction (0–1, default 1) of the accelerometer update's correction of the bias and
+        scale states that is taken back in motion while the accelerometer does not follow
+        gravity. The bias is learnt from how the accelerometer direction drifts against
+        the gyroscope's prediction; that is a bias only if the accelerometer shows gravity.
+        A vehicle in a turn (centripetal acceleration fixed in the body) or a multirotor
+        (thrust along its z axis whatever its tilt) shows a direction that does not move
+        as the gyroscope turns gravity, and a bias learnt from it is invented (6–12 °/s
+        on real robots). Following is measured from the data: the rate at which the
+        accelerometer direction moves (measured, d) against the rate the gyroscope
+        predicts for a world-fixed direction (p), low-passed over ``follow_s``:
+        κ = ⟨d·p⟩/⟨|p|²⟩ is 1 when it follows, 0 when it stays put (noise and
+        acceleration average out of the product), and the weight w = clip(κ, 0, 1) ·
+        D/(D + ``hold_tilt_rate``²), D = ⟨|p|²⟩, also asks that it turns fast enough to be
+        told from acceleration. The fraction taken back is bias_hold · (1 − w), faded by
+        vb/(vb + ``hold_bias_std``²) with vb the mean bias variance (after a rest the bias is
+        known and an invented one stays within its small uncertainty). The covariance is
+        updated for the gain actually used (P_xx += f² K_x S K_xᵀ, the Joseph form of it),
+        so the filter stays honest about what it has not learnt. 0 = off (paper).
+    hold_tilt_rate : float
+        Rad/s (default 10 °/s): see ``bias_hold``. 0 = the rate condition off.
+    hold_bias_std : float
+        Rad/s (default 0.5 °/s): see ``bias_hold``. 0 = no fade.
+    follow_s : float
+        Seconds (default 10), the averaging time of κ and D: longer than one manoeuvre, so
+        that a turn or a tilt does not count as following by itself.
     """
 
     g0: float = 9.8189
@@ -184,7 +212,7 @@ class Params:
     r_still_bias_std: float = math.radians(1.0)
     r_a2: float = 0.0
     p_dcm2_init: float = 1.0**2
-    p_bias2_init: float = math.radians(20.0)**2
+    p_bias2_init: float = math.radians(3.0)**2
     x0: tuple[float, float, float, float, float, float] = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
     yaw_method: YawMethod = "row"
     joseph: bool = False
@@ -210,6 +238,10 @@ class Params:
     gyr_scale_std: float = 0.005
     q_gyr_scale2: float = 0.0
     motion_bias_memory_s: float = 10.0
+    bias_hold: float = 1.0
+    hold_tilt_rate: float = math.radians(10.0)
+    hold_bias_std: float = math.radians(0.5)
+    follow_s: float = 10.0
 
     def __post_init__(self) -> None:
         x0 = tuple(float(v) for v in self.x0)
@@ -222,7 +254,8 @@ class Params:
         non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
                         "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std",
                         "gyr_scale_std", "q_gyr_scale2", "motion_bias_memory_s", "r_acc2_still", "r_still_bias_std")
-        positive += ("rest_bias_r2", "rest_lowpass_s", "r_still_rate")
+        non_negative += ("bias_hold", "hold_tilt_rate", "hold_bias_std")
+        positive += ("rest_bias_r2", "rest_lowpass_s", "r_still_rate", "follow_s")
         for name in positive + non_negative:
             v = getattr(self, name)
             if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
@@ -231,6 +264,8 @@ class Params:
                 raise ValueError(f"Params.{name} must be > 0, got {v!r}")
             if v < 0:
                 raise ValueError(f"Params.{name} must be >= 0, got {v!r}")
+        if self.bias_hold > 1.0:
+            raise ValueError(f"Params.bias_hold is a fraction in [0, 1], got {self.bias_hold!r}")
         if self.prediction not in ("first_order", "exact"):
             raise ValueError(f"Params.prediction must be 'first_order' or 'exact', got {self.prediction!r}")
         if self.yaw_method not in ("published", "row"):
@@ -245,7 +280,7 @@ class Params:
             yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
             prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
             rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0, gyr_scale_std=0.0,
-            motion_bias_memory_s=0.0, r_acc2_still=0.0,
+            motion_bias_memory_s=0.0, r_acc2_still=0.0, bias_hold=0.0,
         )
 
     @classmethod

@@ -401,6 +401,33 @@ def _shift_by(st, S, d0, d1, d2):
 
 
 @njit(**_NB)
+def _follow_stats(st, cfg, ax, ay, az, h):
+    """Low-passed statistics of how the accelerometer direction moves: D = |p|^2 / h^2 and
+    N = (d . p) / h^2, with d its measured change over the step and p the change the
+    gyroscope predicts for a direction fixed in the world (A u - u, u the previous one)."""
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    if not n > 0.0:
+        return
+    u0 = ax / n
+    u1 = ay / n
+    u2 = az / n
+    v0 = st[I_APREV]
+    v1 = st[I_APREV + 1]
+    v2 = st[I_APREV + 2]
+    _put3(st, I_APREV, u0, u1, u2)
+    if v0 == 0.0 and v1 == 0.0 and v2 == 0.0:
+        return
+    A = st[I_A:I_A + 9]
+    p0 = A[0] * v0 + A[1] * v1 + A[2] * v2 - v0
+    p1 = A[3] * v0 + A[4] * v1 + A[5] * v2 - v1
+    p2 = A[6] * v0 + A[7] * v1 + A[8] * v2 - v2
+    k = 1.0 - math.exp(-h / cfg[C_FOLLOW_S])  # (once per step; exp costs ~20 ns)
+    ih2 = 1.0 / (h * h)
+    st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * ih2 - st[I_TILT2])
+    st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * ih2 - st[I_KAPN])
+
+
+@njit(**_NB)
 def _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest):
     """Stage 6: the measurement Z. With the low-pass on, m is turned by A, its sensitivities
     to b (and k) are turned with it, the sample enters with a weight-normalised gain; at rest
@@ -496,9 +523,54 @@ def _coupling(st, g0, S):
 
 
 @njit(**_NB)
-def _acc_update(st, cfg, r, nine, through_lowpass):
+def _hold_bias(st, nine, f, K, y0, y1, y2, s00, s01, s02, s11, s12, s22):
+    """Take back the fraction f of the correction of the bias (and scale) states, K_x y for
+    the rows x = 3.., after the standard update with K, and keep P honest for the gain
+    actually used, K' = K - D with D = f K_x in those rows: P = P_std + D S D^T, i.e.
+    P_xx += f^2 K_x S K_x^T."""
+    n = 9 if nine else 6
+    P = st[I_P:I_P + T9]
+    for i in range(3, n):
+        a0 = K[3 * i]
+        a1 = K[3 * i + 1]
+        a2 = K[3 * i + 2]
+        st[I_C + i] -= f * (a0 * y0 + a1 * y1 + a2 * y2)
+    q = f * f
+    for i in range(3, n):
+        a0 = K[3 * i]
+        a1 = K[3 * i + 1]
+        a2 = K[3 * i + 2]
+        u0 = a0 * s00 + a1 * s01 + a2 * s02
+        u1 = a0 * s01 + a1 * s11 + a2 * s12
+        u2 = a0 * s02 + a1 * s12 + a2 * s22
+        for j in range(i, n):
+            P[tri(i, j, n)] += q * (u0 * K[3 * j] + u1 * K[3 * j + 1] + u2 * K[3 * j + 2])
+
+
+@njit(**_NB)
+def _hold_fraction(st, cfg, nine):
+    """How much of the accelerometer's correction of the bias (and scale) states to take back:
+    HOLD x (1 - w) x vb / (vb + HOLD_BIAS_STD^2). w in [0, 1] says that the accelerometer
+    direction follows gravity: it moves through the sensor frame as the gyroscope turns a
+    world-fixed direction (kappa = N / D near 1, clipped) and fast enough to be told from
+    acceleration (D / (D + HOLD_TILT_RATE^2)); vb is the mean bias variance, so that once the
+    bias is known (after a rest) the hold fades."""
+    D = st[I_TILT2]
+    kap = st[I_KAPN] / D if D > 0.0 else 0.0
+    kap = min(1.0, max(0.0, kap))
+    rho = cfg[C_HOLD_TILT_RATE]
+    w = kap * D / (D + rho * rho) if rho > 0.0 else kap
+    bb = BB9 if nine else BB6
+    vb = (st[I_P + bb[0]] + st[I_P + bb[3]] + st[I_P + bb[5]]) / 3.0
+    sr = cfg[C_HOLD_BIAS_STD]
+    return cfg[C_HOLD] * (1.0 - w) * (vb / (vb + sr * sr) if sr > 0.0 else 1.0)
+
+
+@njit(**_NB)
+def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
     """Stage 8: z/g0 = c + v with H = [I 0] (raw sample or uncoupled low-pass), or H = [I G]
-    (G = -S/g0) through the coupled low-pass; the 9-state filter always takes H = [I G Gk]."""
+    (G = -S/g0) through the coupled low-pass; the 9-state filter always takes H = [I G Gk].
+    In motion, the fraction :func:`_hold_fraction` of the bias and scale corrections is taken back."""
     g0 = cfg[C_G0]
     y0 = st[I_Z] / g0 - st[I_C]
     y1 = st[I_Z + 1] / g0 - st[I_C + 1]
@@ -506,6 +578,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass):
     P = st[I_P:I_P + T9]
     K = st[I_GAIN:I_GAIN + 27]
     M = st[I_PHT:I_PHT + 27]
+    hold = _hold_fraction(st, cfg, nine) if in_motion and cfg[C_HOLD] > 0.0 else 0.0
     if nine:
         g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
         h00 = h01 = h02 = h10 = h11 = h12 = h20 = h21 = h22 = 0.0
@@ -520,6 +593,8 @@ def _acc_update(st, cfg, r, nine, through_lowpass):
         _ekf.gain9(M, i00, i01, i02, i11, i12, i22, K)
         _correct(st, 9, y0, y1, y2)
         _ekf.update_cov9(P, K, M)
+        if hold > 0.0:
+            _hold_bias(st, nine, hold, K, y0, y1, y2, E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
     elif through_lowpass:
         g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
         _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22, M)
@@ -528,6 +603,8 @@ def _acc_update(st, cfg, r, nine, through_lowpass):
         _ekf.gain_lp(M, i00, i01, i02, i11, i12, i22, K)
         _correct(st, 6, y0, y1, y2)
         _ekf.update_cov_lp(P, K, M)
+        if hold > 0.0:
+            _hold_bias(st, nine, hold, K, y0, y1, y2, E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
     else:
         _update_direct(st, cfg, P, K, r, y0, y1, y2)
 
@@ -674,6 +751,8 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     _rest_transitions(st, cfg, at_rest, nine, coupled, h)
     raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0
     _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest)
+    if acc_ok and cfg[C_HOLD] > 0.0:
+        _follow_stats(st, cfg, ax, ay, az, h)
     b0 = st[I_B]
     b1 = st[I_B + 1]
     b2 = st[I_B + 2]
@@ -683,7 +762,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     status = STATUS_PREDICT_ONLY
     if acc_ok:
         r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)
-        _acc_update(st, cfg, r, nine, coupled and not raw_at_rest)
+        _acc_update(st, cfg, r, nine, coupled and not raw_at_rest, not at_rest, h)
         status = STATUS_OK
     if at_rest:
         _zero_rate_update(st, cfg, nine, h)

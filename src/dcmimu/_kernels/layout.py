@@ -47,6 +47,11 @@ STATE = (
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
     ("SLP", 9, "S = dm/db, how m depends on the bias estimate (3x3 row-major)"),
     ("SK", 9, "S_k = dm/dk, how m depends on the scale errors (3x3 row-major)"),
+    # does the accelerometer follow gravity? (the bias hold)
+    ("APREV", 3, "the previous accelerometer direction (unit); zero before the first sample"),
+    ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the previous accelerometer "
+                 "direction, (rad/s)^2"),
+    ("KAPN", 1, "N: low-passed product of that predicted rate and the measured one, (rad/s)^2"),
     # rest detection
     ("GLP", 3, "low-passed gyroscope, rad/s"),
     ("ALP", 3, "low-passed accelerometer, m/s^2"),
@@ -113,6 +118,12 @@ CONFIG = (
     ("R_STILL", "r_acc2_still", VALUE, "extra accelerometer variance while turning slowly; 0 = off"),
     ("R_STILL_RATE", "r_still_rate", VALUE, "rate at which that extra variance has halved, rad/s"),
     ("R_STILL_BIAS_STD", "r_still_bias_std", VALUE, "bias std at which it has halved again, rad/s; 0 = no fade"),
+    ("HOLD", "bias_hold", VALUE, "fraction of the bias/scale correction taken back while the accelerometer "
+                                 "does not follow gravity; 0 = off"),
+    ("HOLD_TILT_RATE", "hold_tilt_rate", VALUE, "rate of the accelerometer direction at which it counts as "
+                                                "following gravity by half, rad/s"),
+    ("HOLD_BIAS_STD", "hold_bias_std", VALUE, "bias std at which the hold has faded by half, rad/s; 0 = no fade"),
+    ("FOLLOW_S", "follow_s", VALUE, "time constant of the statistics N and D, s"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
 )

@@ -1,6 +1,9 @@
 """ROS 1 (``.bag``) and ROS 2 (folder with ``metadata.yaml``, or ``.db3``/``.mcap``) bags with
 ``sensor_msgs/Imu`` via rosbags (optional extra ``dcmimu[ros]``).
 
+The messages' own orientation estimate (when the driver fills it in) becomes the
+recording's reference, ``Recording.ref_quat``, for ``dcmimu benchmark``.
+
 ROS (REP 103) uses the same body convention as dcmimu (FLU; the accelerometer includes
 gravity, +g up at rest), so values pass unchanged. Time: ``header.stamp`` in integer
 nanoseconds, kept exactly (``Recording.t_ns``); a zero stamp falls back to the bag's
@@ -53,7 +56,7 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
                 raise InputError(f"{p}: no sensor_msgs/Imu topic in this bag; topics: {', '.join(topics) or 'none'}")
             if len(names) > 1:
                 raise InputError(f"{p}: several IMU topics ({', '.join(names)}); choose one with --topic")
-        stamps, gyr, acc = [], [], []
+        stamps, gyr, acc, ori = [], [], [], []
         try:
             for conn, bag_ns, raw in reader.messages(connections=imu):
                 m = reader.deserialize(raw, conn.msgtype)
@@ -61,6 +64,10 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
                 stamps.append(s if s > 0 else int(bag_ns))
                 gyr.append((m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z))
                 acc.append((m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z))
+                o = m.orientation
+                # REP 145: orientation_covariance[0] == -1 means "no orientation estimate"
+                known = float(m.orientation_covariance[0]) != -1.0
+                ori.append((o.w, o.x, o.y, o.z) if known else (np.nan,) * 4)
         except InputError:
             raise
         except Exception as exc:
@@ -74,5 +81,17 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
     if bad.size:
         k = int(bad[0]) + 1
         raise InputError(f"{p}: IMU header stamps do not increase at message {k} ({t_ns[k - 1]} then {t_ns[k]} ns)")
-    return Recording(np.asarray(gyr, dtype=float), np.asarray(acc, dtype=float), t_ns * 1e-9, None, None, None, None,
-                     f"{p} ({imu[0].topic})", t_ns)
+    return Recording(np.asarray(gyr, dtype=float), np.asarray(acc, dtype=float), t_ns * 1e-9, None, None,
+                     _reference(np.asarray(ori, dtype=float)), None, f"{p} ({imu[0].topic})", t_ns)
+
+
+def _reference(q: np.ndarray) -> Optional[np.ndarray]:
+    """The Imu messages' own orientation (body → ENU, w x y z), normalised; NaN rows where a
+    message has none (covariance[0] = −1, or a zero quaternion); None when no message has one."""
+    n = np.linalg.norm(q, axis=1)
+    ok = np.isfinite(n) & (n > 0.5)
+    if not ok.any():
+        return None
+    out = np.full_like(q, np.nan)
+    out[ok] = q[ok] / n[ok, None]
+    return out

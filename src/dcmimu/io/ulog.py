@@ -5,6 +5,10 @@ logged, ``vehicle_imu`` (delta_angle / delta_angle_dt, delta_velocity / delta_ve
 PX4's sensor frame is FRD (x forward, y right, z down; at rest the accelerometer reads
 z = −g); dcmimu's is FLU (z up, +g at rest), so y and z are negated here, at the edge.
 Timestamps are PX4's microseconds since boot, kept exactly (``Recording.t_ns``).
+
+When the log has ``vehicle_attitude`` (PX4's own estimate, FRD body → NED), it becomes the
+recording's reference (``Recording.ref_quat``, FLU body → ENU), interpolated (slerp) to the IMU
+samples; NaN outside its time span.
 """
 
 from __future__ import annotations
@@ -18,6 +22,11 @@ from dcmimu.errors import InputError
 
 TOPICS = ("sensor_combined", "vehicle_imu")
 FRD_TO_FLU = np.array([1.0, -1.0, -1.0])
+REFERENCE = "vehicle_attitude"
+# q_enu_flu = Q_ENU_NED ⊗ q_ned_frd ⊗ Q_FRD_FLU (w x y z): NED→ENU swaps x, y and flips z;
+# FRD→FLU is half a turn about x.
+Q_ENU_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])
+Q_FRD_FLU = np.array([0.0, 1.0, 0.0, 0.0])
 
 
 def _fields(p, data: dict, topic: str, names: list[str]) -> list[np.ndarray]:
@@ -48,7 +57,7 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
     except ImportError:
         raise InputError("reading PX4 ULog files needs pyulog: pip install 'dcmimu[ulog]'") from None
     try:
-        ul = ULog(str(p), message_name_filter_list=[topic] if topic else list(TOPICS))
+        ul = ULog(str(p), message_name_filter_list=([topic] if topic else list(TOPICS)) + [REFERENCE])
     except Exception as exc:  # pyulog raises its own exception types for bad headers, flags, formats
         raise InputError(f"{p}: not a readable ULog file ({exc})") from None
     if getattr(ul, "file_corruption", False) or _truncated(p):
@@ -89,5 +98,30 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
         k = int(bad[0]) + 1
         raise InputError(f"{p}: {topic} timestamps do not increase at sample {k} ({ts[k - 1]} then {ts[k]} us)")
     t_ns = ts * 1000
-    return Recording(gyr * FRD_TO_FLU, acc * FRD_TO_FLU, ts * 1e-6, None, None, None, None,
+    ref = _reference(by_name.get(REFERENCE), ts) if topic != REFERENCE else None
+    return Recording(gyr * FRD_TO_FLU, acc * FRD_TO_FLU, ts * 1e-6, None, None, ref, None,
                      f"{p} ({topic}; PX4 FRD axes converted to FLU: y and z negated)", t_ns)
+
+
+def _reference(att, ts_us: np.ndarray) -> Optional[np.ndarray]:
+    """PX4's vehicle_attitude as FLU → ENU quaternions (w x y z) at the IMU times ``ts_us``."""
+    if att is None or any(f"q[{i}]" not in att.data for i in range(4)):
+        return None
+    from scipy.spatial.transform import Rotation, Slerp
+
+    from dcmimu.orientation import quat_mul
+
+    t_att = np.asarray(att.data["timestamp"], dtype=np.int64)
+    q = np.column_stack([np.asarray(att.data[f"q[{i}]"], dtype=float) for i in range(4)])
+    keep = np.isfinite(q).all(axis=1) & (np.linalg.norm(q, axis=1) > 0.5)
+    keep[1:] &= np.diff(t_att) > 0
+    t_att, q = t_att[keep], q[keep]
+    if len(t_att) < 2:
+        return None
+    q = quat_mul(quat_mul(Q_ENU_NED, q / np.linalg.norm(q, axis=1)[:, None]), Q_FRD_FLU)
+    out = np.full((len(ts_us), 4), np.nan)
+    inside = (ts_us >= t_att[0]) & (ts_us <= t_att[-1])
+    if inside.any():
+        rot = Slerp(t_att.astype(float), Rotation.from_quat(q[:, [1, 2, 3, 0]]))(ts_us[inside].astype(float))
+        out[inside] = rot.as_quat()[:, [3, 0, 1, 2]]
+    return out
