@@ -91,7 +91,7 @@ def test_malformed_ulogs_name_the_file_and_the_problem(tmp_path, ulog_file):
         read(bad)
 
 
-def _write_bag(path, version, msgs_per_topic, t0_ns=1_700_000_000_123_456_789, step_ns=5_000_000, swap=None):
+def _write_bag(path, version, msgs_per_topic, t0_ns=1_700_000_000_123_456_789, step_ns=5_000_000, swap=None, ori=None):
     rosbags = pytest.importorskip("rosbags")  # noqa: F841
     from rosbags.typesys import Stores, get_typestore
 
@@ -116,8 +116,9 @@ def _write_bag(path, version, msgs_per_topic, t0_ns=1_700_000_000_123_456_789, s
                     stamp = t0_ns + swap[1 - swap.index(k)] * step_ns
                 hdr = Header(stamp=Time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="imu") if version == 2 else \
                     Header(seq=k, stamp=Time(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id="imu")
-                msg = Imu(header=hdr, orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0),
-                          orientation_covariance=np.full(9, -1.0),
+                q = (1.0, 0.0, 0.0, 0.0) if ori is None else ori[k]  # w x y z
+                msg = Imu(header=hdr, orientation=Quat(x=q[1], y=q[2], z=q[3], w=q[0]),
+                          orientation_covariance=np.full(9, -1.0) if ori is None else np.zeros(9),
                           angular_velocity=Vec(x=g[k, 0], y=g[k, 1], z=g[k, 2]),
                           angular_velocity_covariance=np.zeros(9),
                           linear_acceleration=Vec(x=a[k, 0], y=a[k, 1], z=a[k, 2]),
@@ -241,3 +242,47 @@ def test_malformed_bags(tmp_path):
     _write_bag(back, 2, {"/imu/data": (g[:50], a[:50])}, swap=[10, 11])
     with pytest.raises(InputError, match=r"stamps do not increase at message 11"):
         read(back)
+
+
+@pytest.mark.parametrize("version", [1, 2])
+def test_ros_bag_orientation_becomes_the_reference(tmp_path, version):
+    """The Imu messages' own orientation (REP 145: covariance[0] = -1 means none) is read as
+    the recording's reference, normalised; without one there is no reference."""
+    g, a = _motion()
+    q = quat_from_euler(np.linspace(0, 0.3, len(g)), np.zeros(len(g)), np.linspace(0, 2.0, len(g))) * 2.0
+    path = tmp_path / ("ref.bag" if version == 1 else "ref_bag2")
+    _write_bag(path, version, {"/imu/data": (g, a)}, ori=q)
+    rec = read(path)
+    assert np.allclose(rec.ref_quat, q / 2.0, atol=1e-12)
+    plain = tmp_path / ("plain.bag" if version == 1 else "plain_bag2")
+    _write_bag(plain, version, {"/imu/data": (g, a)})
+    assert read(plain).ref_quat is None
+
+
+def test_ulog_vehicle_attitude_becomes_the_reference(tmp_path):
+    """PX4's vehicle_attitude (FRD body -> NED) is converted to FLU -> ENU and interpolated to
+    the IMU samples: level and facing north is a +90 deg turn about ENU z; a roll to the right
+    (+20 deg about FRD x, right side down) is the same rotation in FLU (+20 deg about x
+    forward: the left side, y, goes up); NaN outside the attitude's time span."""
+    pytest.importorskip("pyulog")
+    g, a = _motion()
+    p = tmp_path / "att.ulg"
+    att_fields = [("uint64_t", "timestamp"), ("float[4]", "q")]
+    r = math.radians(20.0)
+    # attitude at 50 Hz over the middle of the log: level/north, then rolled 20 deg right
+    t_att = [T0_US + 50_000 + 20_000 * k for k in range(100)]
+    rows = [(t, 1.0, 0.0, 0.0, 0.0) if k < 50 else (t, math.cos(r / 2), math.sin(r / 2), 0.0, 0.0)
+            for k, t in enumerate(t_att)]
+    write_ulog(p, {"sensor_combined": (SENSOR_COMBINED, _sc_rows(g, a)), "vehicle_attitude": (att_fields, rows)})
+    rec = read(p)
+    ts_us = T0_US + 5000 * np.arange(len(g))
+    before = ts_us < t_att[0]
+    assert np.isnan(rec.ref_quat[before]).all() and np.isfinite(rec.ref_quat[~before & (ts_us <= t_att[-1])]).all()
+    k_level = int(np.flatnonzero(ts_us == t_att[10])[0])
+    s = math.sqrt(0.5)
+    assert np.allclose(np.abs(rec.ref_quat[k_level]), [s, 0, 0, s], atol=1e-6)
+    k_roll = int(np.flatnonzero(ts_us == t_att[80])[0])
+    # FLU -> ENU of a body facing north, rolled right by 20 deg: yaw +90 deg, roll +20 deg
+    want = quat_from_euler(np.array([r]), np.array([0.0]), np.array([math.pi / 2]))[0]
+    got = rec.ref_quat[k_roll]
+    assert abs(abs(got @ want) - 1.0) < 1e-9

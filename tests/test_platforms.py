@@ -1,0 +1,110 @@
+"""Simulated platforms (dcmimu.simulate.platforms) and the filter on them: the physics of the
+trajectories, and the bias hold that keeps vehicles and multirotors from inventing a bias."""
+
+import math
+
+import numpy as np
+import pytest
+
+from dcmimu import Params, estimate
+from dcmimu.errors import InputError
+from dcmimu.orientation import quat_conj, quat_mul
+from dcmimu.simulate.platforms import (GRADES, PLATFORMS, ground_vehicle, multirotor, platform_recording,
+                                       platform_truth)
+
+D = math.pi / 180
+
+
+@pytest.mark.parametrize("platform", PLATFORMS)
+def test_truth_is_consistent(platform):
+    """Unit quaternions; each step's rotation is the true rate over the period; the specific
+    force is gravity plus the navigation-frame acceleration seen in the body frame."""
+    tr = platform_truth(platform, 50.0, duration_s=30.0)
+    assert np.allclose(np.linalg.norm(tr.quat, axis=1), 1.0, atol=1e-12)
+    dq = quat_mul(quat_conj(tr.quat[:-1]), tr.quat[1:])
+    ang = 2 * np.arctan2(np.linalg.norm(dq[:, 1:], axis=1), np.abs(dq[:, 0]))
+    assert np.allclose(ang, np.linalg.norm(tr.rate[1:], axis=1) * np.diff(tr.t), atol=1e-9)
+    f_nav = quat_mul(quat_mul(tr.quat, np.column_stack((np.zeros(len(tr.t)), tr.f_body))), quat_conj(tr.quat))[:, 1:]
+    assert np.allclose(f_nav, tr.acc_nav + [0, 0, tr.g0], atol=1e-9)
+
+
+def test_vehicle_physics():
+    """Moving from t = 0; sustained lateral acceleration of 2-5 m/s^2 in the turns; the yaw rate
+    is the lateral acceleration over the speed; level within a few degrees."""
+    tr = ground_vehicle(100.0)
+    horiz = np.linalg.norm(tr.acc_nav[:, :2], axis=1)
+    assert np.percentile(horiz, 90) > 2.0 and horiz.max() < 8.0
+    assert np.degrees(np.abs(tr.rate[:, 2])).max() > 20.0  # real turns
+    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (tr.quat[:, 1] ** 2 + tr.quat[:, 2] ** 2), -1, 1)))
+    assert tilt.max() < 6.0
+    assert np.abs(tr.acc_nav[:, 2]).max() == 0.0
+    assert tr.movement.all()
+
+
+def test_multirotor_accelerometer_sees_thrust_not_gravity():
+    """In flight the specific force stays near the body z axis while the body tilts by tens of
+    degrees: the horizontal acceleration hides gravity's direction."""
+    tr = multirotor(200.0)
+    fly = tr.t > 20.0
+    tilt = np.degrees(np.arccos(np.clip(1 - 2 * (tr.quat[fly, 1] ** 2 + tr.quat[fly, 2] ** 2), -1, 1)))
+    f = tr.f_body[fly]
+    off_axis = np.degrees(np.arccos(np.clip(f[:, 2] / np.linalg.norm(f, axis=1), -1, 1)))
+    assert np.percentile(tilt, 90) > 20.0
+    assert np.percentile(off_axis, 90) < 0.4 * np.percentile(tilt, 90)
+
+
+def test_recordings_are_seeded_and_validated():
+    a = platform_recording("vehicle", 30.0, "consumer", seed=1, duration_s=30.0)
+    b = platform_recording("vehicle", 30.0, "consumer", seed=1, duration_s=30.0)
+    assert np.array_equal(a.gyr, b.gyr) and np.array_equal(a.acc, b.acc)
+    assert len(a.t) == 900 and a.rate == 30.0
+    off = np.degrees(np.abs(a.gyr_bias_true[0]))
+    assert np.all(off <= 5.0) and off.max() > 0.5  # a consumer part, drawn within +-5 deg/s
+    ind = platform_recording("vehicle", 30.0, "industrial", seed=1, duration_s=30.0)
+    assert np.all(np.degrees(np.abs(ind.gyr_bias_true[0])) <= 0.2 + 1e-6)
+    for bad in (dict(platform="boat"), dict(grade="military")):
+        with pytest.raises(InputError):
+            platform_recording(bad.get("platform", "vehicle"), 30.0, bad.get("grade", "consumer"))
+    with pytest.raises(InputError):
+        platform_recording("vehicle", 0.0)
+    assert set(GRADES) == {"consumer", "industrial"}
+
+
+def _bias_error_after(res, sim, after_s):
+    late = sim.t >= after_s
+    return float(np.degrees(np.abs(res.bias[late] - sim.gyr_bias_true[late])).max())
+
+
+@pytest.mark.parametrize("platform,rate,bound", [("vehicle", 30.0, 6.0), ("multirotor", 100.0, 2.0),
+                                                 ("multirotor", 30.0, 2.0)])
+def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound):
+    """Industrial part (offsets within 0.2 deg/s) on a vehicle in sustained 2-5 m/s^2 turns, or a
+    multirotor in aggressive flight: with the hold the bias error stays below ``bound``; without
+    it (the mechanism removed, all else equal) it is at least three times larger (the vertical
+    axis runs to 7-18 deg/s: the bias that stops the turn)."""
+    sim = platform_recording(platform, rate, "industrial", seed=0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=0.0))
+    e_on, e_off = _bias_error_after(on, sim, 10.0), _bias_error_after(off, sim, 10.0)
+    assert e_on < bound and e_off > 3.0 * e_on
+
+
+def test_bias_hold_lets_a_handheld_sensor_learn_its_bias():
+    """Handheld, consumer part (several deg/s of offset), the rest at the start too short to
+    learn it: the accelerometer follows gravity, so the hold stays open and the bias is learnt."""
+    sim = platform_recording("handheld", 100.0, "consumer", seed=0)
+    res = estimate(sim.gyr, sim.acc, t=sim.t)
+    assert _bias_error_after(res, sim, 30.0) < 1.0
+    assert np.degrees(np.abs(sim.gyr_bias_true[0])).max() > 2.0
+
+
+def test_hold_keeps_the_covariance_symmetric_positive_definite():
+    """With the hold taking back part of the gain, P (updated for the gain actually used)
+    stays symmetric positive definite."""
+    sim = platform_recording("multirotor", 50.0, "consumer", seed=2, duration_s=40.0)
+    res = estimate(sim.gyr, sim.acc, t=sim.t, cov=True)
+    P = res.cov[::50]
+    assert np.allclose(P, np.transpose(P, (0, 2, 1)), atol=1e-15)
+    # positive semi-definite (the projection onto |c| = 1 leaves no variance along c)
+    assert np.linalg.eigvalsh(P).min() > -1e-12 * np.abs(P).max()
+    assert (np.diagonal(P, axis1=1, axis2=2) > 0).all()
