@@ -2,6 +2,8 @@
 
     python benchmarks/ablation.py [DIR]      # DIR defaults to ../shared/data/broad
 
+(The same options on robots, drones and simulated platforms: benchmarks/platforms.py.)
+
 Each row switches one option of ``Params()`` back to the published behaviour (or, for the
 noise scaling, runs the trials decimated to a third of their rate with unchanged values).
 Columns: mean and worst-trial inclination RMSE and mean heading RMSE (deg, BROAD
@@ -47,6 +49,11 @@ def main() -> None:
         ("  scale prior 0.3 % (gyr_scale_std = 0.003)", D.replace(gyr_scale_std=0.003), 1),
         ("  low-pass not coupled to the bias", D.replace(lowpass_bias_coupling=False), 1),
         ("  bias prior 5.7 deg/s (paper's 0.1 rad/s)", D.replace(p_bias2_init=0.1**2), 1),
+        ("  bias prior 20 deg/s (before)", D.replace(p_bias2_init=math.radians(20.0)**2), 1),
+        ("  no bias hold (bias_hold = 0)", D.replace(bias_hold=0.0), 1),
+        ("  hold without the bias-std fade", D.replace(hold_bias_std=0.0), 1),
+        ("  hold without the rate condition", D.replace(hold_tilt_rate=0.0), 1),
+        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0)**2, bias_hold=0.0), 1),
         ("  neither (coupling off, prior 5.7 deg/s)", D.replace(lowpass_bias_coupling=False, p_bias2_init=0.1**2), 1),
         ("  rest gate without the 6 deg/s cap", D.replace(rest_gate_bias_max=0.0), 1),
         ("  no bias variance added when motion resumes", D.replace(motion_bias_std=0.0), 1),

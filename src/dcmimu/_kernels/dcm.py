@@ -198,6 +198,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
         st[I_KREST] = 1.0 - math.exp(-h / cfg[C_REST_LP_S])
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
+        st[I_KFOL] = 1.0 - math.exp(-h / cfg[C_FOLLOW_S]) if cfg[C_FOLLOW_S] > 0.0 else 1.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
         _init_cov9(st, cfg[C_SCALE_P0])
 
@@ -401,7 +402,7 @@ def _shift_by(st, S, d0, d1, d2):
 
 
 @njit(**_NB)
-def _follow_stats(st, cfg, ax, ay, az, h):
+def _follow_stats(st, ax, ay, az, h):
     """Low-passed statistics of how the accelerometer direction moves: D = |p|^2 / h^2 and
     N = (d . p) / h^2, with d its measured change over the step and p the change the
     gyroscope predicts for a direction fixed in the world (A u - u, u the previous one)."""
@@ -421,7 +422,7 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     p0 = A[0] * v0 + A[1] * v1 + A[2] * v2 - v0
     p1 = A[3] * v0 + A[4] * v1 + A[5] * v2 - v1
     p2 = A[6] * v0 + A[7] * v1 + A[8] * v2 - v2
-    k = 1.0 - math.exp(-h / cfg[C_FOLLOW_S])  # (once per step; exp costs ~20 ns)
+    k = st[I_KFOL]
     ih2 = 1.0 / (h * h)
     st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * ih2 - st[I_TILT2])
     st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * ih2 - st[I_KAPN])
@@ -548,22 +549,32 @@ def _hold_bias(st, nine, f, K, y0, y1, y2, s00, s01, s02, s11, s12, s22):
 
 
 @njit(**_NB)
-def _hold_fraction(st, cfg, nine):
-    """How much of the accelerometer's correction of the bias (and scale) states to take back:
-    HOLD x (1 - w) x vb / (vb + HOLD_BIAS_STD^2). w in [0, 1] says that the accelerometer
-    direction follows gravity: it moves through the sensor frame as the gyroscope turns a
-    world-fixed direction (kappa = N / D near 1, clipped) and fast enough to be told from
-    acceleration (D / (D + HOLD_TILT_RATE^2)); vb is the mean bias variance, so that once the
-    bias is known (after a rest) the hold fades."""
+def _follow_weight(st, cfg):
+    """w in [0, 1]: the accelerometer direction follows gravity. It moves through the sensor
+    frame as the gyroscope turns a world-fixed direction (kappa = N / D near 1, clipped to
+    [0, 1]) and fast enough to be told from acceleration (D / (D + HOLD_TILT_RATE^2))."""
     D = st[I_TILT2]
     kap = st[I_KAPN] / D if D > 0.0 else 0.0
     kap = min(1.0, max(0.0, kap))
     rho = cfg[C_HOLD_TILT_RATE]
-    w = kap * D / (D + rho * rho) if rho > 0.0 else kap
+    return kap * D / (D + rho * rho) if rho > 0.0 else kap
+
+
+@njit(**_NB)
+def _bias_var(st, nine):
+    """Mean of the three bias variances."""
     bb = BB9 if nine else BB6
-    vb = (st[I_P + bb[0]] + st[I_P + bb[3]] + st[I_P + bb[5]]) / 3.0
+    return (st[I_P + bb[0]] + st[I_P + bb[3]] + st[I_P + bb[5]]) / 3.0
+
+
+@njit(**_NB)
+def _hold_fraction(st, cfg, nine):
+    """How much of the accelerometer's correction of the bias (and scale) states to take back:
+    HOLD (1 - w) vb / (vb + HOLD_BIAS_STD^2), w from :func:`_follow_weight`, vb the mean bias
+    variance: once the bias is known (after a rest) the hold fades."""
+    vb = _bias_var(st, nine)
     sr = cfg[C_HOLD_BIAS_STD]
-    return cfg[C_HOLD] * (1.0 - w) * (vb / (vb + sr * sr) if sr > 0.0 else 1.0)
+    return cfg[C_HOLD] * (1.0 - _follow_weight(st, cfg)) * (vb / (vb + sr * sr) if sr > 0.0 else 1.0)
 
 
 @njit(**_NB)
@@ -752,7 +763,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0
     _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest)
     if acc_ok and cfg[C_HOLD] > 0.0:
-        _follow_stats(st, cfg, ax, ay, az, h)
+        _follow_stats(st, ax, ay, az, h)
     b0 = st[I_B]
     b1 = st[I_B + 1]
     b2 = st[I_B + 2]

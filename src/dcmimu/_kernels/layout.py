@@ -38,10 +38,11 @@ STATE = (
     ("NSTEP", 1, "number of steps taken"),
     ("INIT", 1, "1 once c has been taken from the accelerometer"),
     ("LPINIT", 1, "1 once the low-passes have been initialised"),
-    ("HLAST", 1, "cache: the sample period the three gains below were computed for, s"),
+    ("HLAST", 1, "cache: the sample period the four gains below were computed for, s"),
     ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
     ("KREST", 1, "cache: gain of the rest-detection low-passes"),
     ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
+    ("KFOL", 1, "cache: gain of the low-passes N and D of the bias hold (time constant FOLLOW_S)"),
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),

@@ -1,0 +1,107 @@
+"""Platforms: the default against paper() and VQF on robots, drones and hands, and the ablation
+of the bias prior and the bias hold.
+
+    python benchmarks/platforms.py [--quick]     # --quick: 30, 100 and 1000 Hz only
+
+Cases: the two shared robot bags (../shared/data/vehicles, when present; reference = the
+IMU's own orientation) and the simulated platforms of ``dcmimu.simulate.platforms`` (vehicle,
+multirotor, handheld; consumer and industrial grade; 30-1000 Hz; seed 0). Per case:
+inclination RMSE, yaw-change RMSE (deg) and the largest bias error after the first 10 s of
+motion (deg/s; simulations) or the largest |bias| (bags). Then, per variant of Params(), the
+same over all cases, summarised: on how many simulated cases it is at least as good as VQF
+(inclination, yaw change), the median and worst bias error, and BROAD (shared nine trials):
+mean inclination cold, with +7 deg/s cold, and from the first moving sample with +2 and +7
+deg/s.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+from dcmimu import Params
+from dcmimu.experiments import recordings as rb
+
+SHARED = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+def variants() -> list[tuple[str, Params]]:
+    D = Params()
+    return [
+        ("Params() (default)", D),
+        ("  no bias hold (bias_hold = 0)", D.replace(bias_hold=0.0)),
+        ("  hold without the bias-std fade", D.replace(hold_bias_std=0.0)),
+        ("  hold without the rate condition", D.replace(hold_tilt_rate=0.0)),
+        ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),
+        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=0.0)),
+        ("Params.paper()", Params.paper()),
+    ]
+
+
+def broad_means(p: Params) -> str:
+    d = SHARED / "broad"
+    if not d.is_dir():
+        return "BROAD not found"
+    from dcmimu.experiments.benchmark import dcmimu_estimator, load_trials, run_benchmark
+
+    tr = load_trials(d)
+    est = {"x": dcmimu_estimator(p)}
+    m = [run_benchmark(tr, est, bias_deg_s=b, from_motion=fm).mean("x") for b, fm in
+         ((0.0, False), (7.0, False), (2.0, True), (7.0, True))]
+    return "BROAD incl {:.3f}, +7 cold {:.3f}, +2 moving {:.3f}, +7 moving {:.3f}".format(*m)
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    rates = (30.0, 100.0, 1000.0) if quick else (30.0, 50.0, 100.0, 200.0, 1000.0)
+    cases = []
+    if (SHARED / "vehicles").is_dir():
+        try:
+            cases += rb.load_cases([SHARED / "vehicles"])
+        except Exception as exc:  # the bags need the ros extra
+            print(f"(shared bags skipped: {exc})")
+    sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"))
+    cases += sims
+    vqf = rb.estimators(["vqf"])
+    if not vqf:
+        print("VQF is not installed (pip install 'dcmimu[compare]'); no comparison column")
+    ests = {name: rb.dcmimu_estimator(p) for name, p in variants()}
+    ests.update(vqf)
+    tab = rb.evaluate(cases, ests)
+
+    def cell(s):
+        b = s.bias_error if math.isfinite(s.bias_error) else (max(s.bias_max) if math.isfinite(s.bias_max[0]) else math.nan)
+        return f"{s.inclination:6.2f} {s.yaw_change:6.1f} {b:5.2f}"
+
+    show = ["Params() (default)", "Params.paper()"] + list(vqf)
+    print(f"{'case':<32}" + "".join(f"{n[:20]:>22}" for n in show))
+    print(f"{'':<32}" + "".join(f"{'incl  yaw  bias':>22}" for _ in show))
+    for c in tab.cases:
+        print(f"{c[:31]:<32}" + "".join(f"{cell(tab.scores[c][n]):>22}" for n in show))
+    print()
+    sim_names = [c.name for c in sims]
+    print(f"{'variant':<42}{'incl<=VQF':>10}{'yaw<=VQF':>10}{'b err med':>10}{'worst':>8}   bags incl/yaw/|b|max")
+    for name, p in variants():
+        if vqf:
+            inc = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in sim_names)
+            yaw = sum(tab.scores[c][name].yaw_change <= tab.scores[c]["vqf"].yaw_change for c in sim_names)
+        else:
+            inc = yaw = -1
+        be = [tab.scores[c][name].bias_error for c in sim_names]
+        bags = " ".join(f"{tab.scores[c][name].inclination:.2f}/{tab.scores[c][name].yaw_change:.1f}/"
+                        f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in sim_names)
+        print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{np.median(be):>10.2f}{max(be):>8.2f}   "
+              f"{bags}", flush=True)
+        print(f"{'':<42}{broad_means(p)}", flush=True)
+    if vqf:
+        be = [tab.scores[c]["vqf"].bias_error for c in sim_names]
+        bags = " ".join(f"{tab.scores[c]['vqf'].inclination:.2f}/{tab.scores[c]['vqf'].yaw_change:.1f}/"
+                        f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in sim_names)
+        print(f"{'VQF':<42}{'':>20}{np.median(be):>10.2f}{max(be):>8.2f}   {bags}")
+
+
+if __name__ == "__main__":
+    main()
