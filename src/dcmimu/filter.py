@@ -48,7 +48,10 @@ class Result:
     dcm : (N, 3) ndarray
         The DCM vector c (unit): gravity direction in the sensor frame.
     status : (N,) ndarray of int8
-        0 full step, 1 predict only (accelerometer missing), 2 skipped (gyroscope missing).
+        0 full step, 1 predict only (accelerometer missing, or beyond any sensor's range:
+        over 1e4 m/s²), 2 skipped (gyroscope missing, or over 1000 rad/s), 3 restarted (the
+        step would have left the state non-finite; the filter started again from this
+        sample, the yaw kept).
     dt : (N,) ndarray
         Sample period used for each row, s.
     cov : (N, n, n) ndarray or None
@@ -87,6 +90,11 @@ class Result:
     def skipped(self) -> np.ndarray:
         """Indices of samples whose gyroscope reading was not finite (skipped)."""
         return np.flatnonzero(self.status == _k.STATUS_SKIPPED)
+
+    @property
+    def restarted(self) -> np.ndarray:
+        """Indices of samples where the filter had to start again (status 3)."""
+        return np.flatnonzero(self.status == _k.STATUS_RESTARTED)
 
     @property
     def predict_only(self) -> np.ndarray:
@@ -137,6 +145,8 @@ def _initial_state(params: Params) -> np.ndarray:
 
 
 def _as_samples(name: str, a: ArrayLike) -> np.ndarray:
+    if np.iscomplexobj(a):
+        raise InputError(f"{name} must be real numbers, got complex values")
     try:
         arr = np.asarray(a, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -177,6 +187,8 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
             raise InputError(f"rate must be a number in Hz, got {rate!r}") from None
         if not math.isfinite(r) or r <= 0:
             raise InputError(f"rate must be a positive finite number in Hz, got {rate!r}")
+        if not (1.0 / H_MAX <= r <= 1.0 / H_MIN):
+            raise InputError(f"rate must be between {1.0 / H_MAX:g} and {1.0 / H_MIN:g} Hz, got {rate!r}")
         return np.full(n, 1.0 / r)
     if dt is not None:
         d = np.asarray(dt, dtype=np.float64)
@@ -187,7 +199,8 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
         bad = ~(np.isfinite(d) & (d > 0))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise InputError(f"dt must be finite and > 0; sample {i} has dt = {d[i]!r}")
+            raise InputError(f"dt must be finite and > 0; sample {i} has dt = {float(d[i])!r}")
+        _check_period_range(d, "dt")
         return np.ascontiguousarray(d)
     tt = np.asarray(t, dtype=np.float64)
     if tt.shape != (n,):
@@ -201,7 +214,23 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
     if (d <= 0).any():
         i = int(np.flatnonzero(d <= 0)[0]) + 1
         raise InputError(f"timestamps must increase strictly; t[{i}] = {tt[i]!r} follows t[{i - 1}] = {tt[i - 1]!r}")
-    return np.concatenate(([float(np.median(d))], d))
+    out = np.concatenate(([float(np.median(d))], d))
+    _check_period_range(out, "the timestamps' steps")
+    return out
+
+
+#: Sample periods the filter accepts, s: from 1 MHz to about a day between samples (outside
+#: these the low-pass gains round to 0 or 1 and the state would not be finite).
+H_MIN = 1e-6
+H_MAX = 1e5
+
+
+def _check_period_range(d: np.ndarray, what: str) -> None:
+    bad = (d < H_MIN) | (d > H_MAX)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"{what} must be between {H_MIN:g} and {H_MAX:g} s; sample {i} has {float(d[i]):.3g} s "
+                         "(are the timestamps in the unit you said?)")
 
 
 def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
@@ -211,12 +240,13 @@ def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
         pick = np.linspace(0, gyr.shape[0] - 1, 1024).astype(np.intp)
         gyr = gyr[pick]
         acc = acc[pick]
-    wn = np.linalg.norm(gyr, axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # absurd values are the kernel's to reject
+        wn = np.linalg.norm(gyr, axis=1)
+        an = np.linalg.norm(acc, axis=1)
     wn = wn[np.isfinite(wn)]
     if wn.size and np.percentile(wn, 99) > 35.0:
         msgs.append(f"gyroscope magnitudes reach {np.percentile(wn, 99):.0f} rad/s (99th percentile), "
                     "which only makes sense in deg/s; convert to rad/s (CLI: --gyr-unit deg/s)")
-    an = np.linalg.norm(acc, axis=1)
     an = an[np.isfinite(an)]
     if an.size:
         med = float(np.median(an))
@@ -365,7 +395,12 @@ _ndarray = np.ndarray
 
 
 def _vec3(name: str, v: ArrayLike) -> np.ndarray:
-    arr = np.ascontiguousarray(v, dtype=np.float64)
+    if np.iscomplexobj(v):
+        raise InputError(f"{name} must be real numbers, got complex values")
+    try:
+        arr = np.ascontiguousarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be 3 numbers, got {v!r}") from None
     if arr.shape != (3,):
         raise InputError(f"{name} must be 3 numbers, got shape {arr.shape}")
     return arr
@@ -411,16 +446,23 @@ class DCMIMU:
         Returns 0 (full step), 1 (predict only: accelerometer not finite) or
         2 (skipped: gyroscope not finite; dt is carried to the next sample).
         """
-        # fast path: numpy arrays go straight to the kernel (other dtypes get their own
-        # compiled version, with the same arithmetic); anything else is converted first
-        if gyr.__class__ is not _ndarray:
+        # fast path: float64 numpy arrays go straight to the kernel (one compiled version);
+        # anything else is converted (or refused) first
+        if gyr.__class__ is not _ndarray or gyr.dtype.char != "d":
             gyr = _vec3("gyr", gyr)
-        if acc.__class__ is not _ndarray:
+        if acc.__class__ is not _ndarray or acc.dtype.char != "d":
             acc = _vec3("acc", acc)
+        if dt.__class__ is not float:
+            try:
+                dt = float(dt)
+            except (TypeError, ValueError):
+                raise InputError(f"dt must be a number of seconds, got {dt!r}") from None
+        if not (H_MIN <= dt <= H_MAX):
+            raise InputError(f"dt must be between {H_MIN:g} and {H_MAX:g} s, got {dt!r}")
         try:
             rc = _k.stream_update(self._buf, gyr, acc, dt)
         except Exception:  # e.g. a 2-D array: convert (or explain) and try again
-            rc = _k.stream_update(self._buf, _vec3("gyr", gyr), _vec3("acc", acc), float(dt))
+            rc = _k.stream_update(self._buf, _vec3("gyr", gyr), _vec3("acc", acc), dt)
         if rc < 0:
             if rc == -2:
                 raise InputError(f"dt must be finite and > 0, got {dt!r}")

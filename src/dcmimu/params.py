@@ -10,9 +10,30 @@ from typing import Literal
 import numpy as np
 
 from dcmimu._kernels import layout as _layout
+from dcmimu.errors import InputError
 
 YawMethod = Literal["published", "row"]
 Prediction = Literal["first_order", "exact"]
+
+
+POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init", "rest_bias_r2", "rest_lowpass_s", "r_still_rate", "follow_s")
+NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s", "rest_gyr_thresh",
+                "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift",
+                "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std", "gyr_scale_std",
+                "q_gyr_scale2", "motion_bias_memory_s", "r_acc2_still", "r_still_bias_std", "bias_hold",
+                "hold_tilt_rate", "hold_bias_std")
+BOOL_FIELDS = ("joseph", "rate_independent", "lowpass_bias_coupling")
+#: Every number is at most UPPER: far beyond any sensible value (the largest defaults are
+#: O(10)), and small enough that the arithmetic stays finite; some have tighter ranges.
+UPPER = 1e6
+RANGES = {
+    "g0": (0.5, 100.0),            # m/s^2: from a small moon to far beyond Jupiter
+    "bias_hold": (0.0, 1.0),       # a fraction
+    "gyr_scale_std": (0.0, 0.5),   # a fraction of the rate
+    "p_dcm2_init": (0.0, 100.0),   # c is a unit vector
+    "p_dcm2_accel_init": (0.0, 100.0),
+    "p_bias2_init": (0.0, 1e4),    # (rad/s)^2
+}
 
 
 @dataclass(frozen=True)
@@ -244,32 +265,37 @@ class Params:
     follow_s: float = 10.0
 
     def __post_init__(self) -> None:
-        x0 = tuple(float(v) for v in self.x0)
+        try:
+            x0 = tuple(float(v) for v in self.x0)
+        except (TypeError, ValueError):
+            raise InputError(f"Params.x0 must be 6 finite numbers, got {self.x0!r}") from None
         object.__setattr__(self, "x0", x0)
         if len(x0) != 6 or not all(math.isfinite(v) for v in x0):
-            raise ValueError(f"Params.x0 must be 6 finite numbers, got {self.x0!r}")
+            raise InputError(f"Params.x0 must be 6 finite numbers, got {self.x0!r}")
         if math.sqrt(sum(v * v for v in x0[:3])) == 0.0:
-            raise ValueError("Params.x0: the DCM vector (first three entries) must not be zero")
-        positive = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
-        non_negative = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "acc_lowpass_s",
-                        "rest_gyr_thresh", "rest_acc_thresh", "rest_min_s", "q_scale2", "rest_gate", "rest_rate_tol", "rest_acc_drift", "rest_acc_r2", "p_dcm2_accel_init", "rest_gate_bias_max", "motion_bias_std",
-                        "gyr_scale_std", "q_gyr_scale2", "motion_bias_memory_s", "r_acc2_still", "r_still_bias_std")
-        non_negative += ("bias_hold", "hold_tilt_rate", "hold_bias_std")
-        positive += ("rest_bias_r2", "rest_lowpass_s", "r_still_rate", "follow_s")
-        for name in positive + non_negative:
+            raise InputError("Params.x0: the DCM vector (first three entries) must not be zero")
+        if max(abs(v) for v in x0[3:]) > 100.0:
+            raise InputError(f"Params.x0: initial biases must be within ±100 rad/s, got {x0[3:]!r}")
+        for name in BOOL_FIELDS:
             v = getattr(self, name)
-            if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-                raise ValueError(f"Params.{name} must be a finite number, got {v!r}")
-            if name in positive and v <= 0:
-                raise ValueError(f"Params.{name} must be > 0, got {v!r}")
+            if not isinstance(v, (bool, np.bool_)):
+                raise InputError(f"Params.{name} must be True or False, got {v!r}")
+        for name in POSITIVE + NON_NEGATIVE:
+            v = getattr(self, name)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.floating, np.integer)) \
+                    or not math.isfinite(v):
+                raise InputError(f"Params.{name} must be a finite number, got {v!r}")
+            if name in POSITIVE and v <= 0:
+                raise InputError(f"Params.{name} must be > 0, got {v!r}")
             if v < 0:
-                raise ValueError(f"Params.{name} must be >= 0, got {v!r}")
-        if self.bias_hold > 1.0:
-            raise ValueError(f"Params.bias_hold is a fraction in [0, 1], got {self.bias_hold!r}")
+                raise InputError(f"Params.{name} must be >= 0, got {v!r}")
+            lo, hi = RANGES.get(name, (0.0, UPPER))
+            if not lo <= v <= hi:
+                raise InputError(f"Params.{name} must be between {lo:g} and {hi:g}, got {v!r}")
         if self.prediction not in ("first_order", "exact"):
-            raise ValueError(f"Params.prediction must be 'first_order' or 'exact', got {self.prediction!r}")
+            raise InputError(f"Params.prediction must be 'first_order' or 'exact', got {self.prediction!r}")
         if self.yaw_method not in ("published", "row"):
-            raise ValueError(f"Params.yaw_method must be 'published' or 'row', got {self.yaw_method!r}")
+            raise InputError(f"Params.yaw_method must be 'published' or 'row', got {self.yaw_method!r}")
 
     @classmethod
     def paper(cls) -> "Params":
@@ -300,7 +326,7 @@ class Params:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - known)
         if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+            raise InputError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return cls(**d)
 
     def replace(self, **changes: object) -> "Params":

@@ -28,6 +28,14 @@ from dcmimu._kernels.layout import tri as _tri
 STATUS_OK = 0
 STATUS_PREDICT_ONLY = 1
 STATUS_SKIPPED = 2
+STATUS_RESTARTED = 3
+
+#: Readings beyond any inertial sensor's range are invalid samples, not motion: no MEMS
+#: gyroscope reads more than about 100 rad/s (6000 deg/s), no IMU accelerometer more than a few
+#: hundred g. A gyroscope reading past GYR_LIMIT is skipped like a missing one, an
+#: accelerometer reading past ACC_LIMIT means predict only.
+GYR_LIMIT = 1000.0
+ACC_LIMIT = 1.0e4
 
 # _nrt=False: these kernels allocate nothing, and without numba's reference counting the
 # stage functions can pass ``st`` and take views of it for free (with it, the atomic
@@ -154,9 +162,44 @@ def init_state(st, c, b, p_dcm2, p_bias2):
         st[I_P + tri(i, i, 6)] = p_dcm2
         st[I_P + tri(3 + i, 3 + i, 6)] = p_bias2
     st[I_CY] = 1.0
+    st[I_P0C] = p_dcm2
+    st[I_P0B] = p_bias2
     _set_dcm(st, st[I_C], st[I_C + 1], st[I_C + 2])
     for i in range(3):
         st[I_ACC + i] = np.nan
+
+
+@njit(**_NB)
+def _state_finite(st):
+    """Are x, the covariance's diagonal, the yaw and the low-pass finite? (one sum: a NaN or
+    inf shows; one that starts off the diagonal reaches it, and c, within a step)"""
+    n = 9 if st[I_NINE] != 0.0 else 6
+    acc = st[I_YAW] + st[I_M] + st[I_M + 1] + st[I_M + 2]
+    for i in range(n):
+        acc += st[I_C + i] + st[I_P + tri(i, i, n)]
+    return math.isfinite(acc)
+
+
+@njit(**_NB)
+def _restart(st, ax, ay, az, acc_ok):
+    """Start the filter again, as at its first sample, after a step that would have left the
+    state non-finite: c from this accelerometer sample (else vertical), b = 0, P0, the yaw kept
+    where it was (NaN-safe), counters kept."""
+    yaw = st[I_YAW] if math.isfinite(st[I_YAW]) else 0.0
+    nstep = st[I_NSTEP]
+    nskip = st[I_SKIP]
+    p0c = st[I_P0C]
+    p0b = st[I_P0B]
+    na = math.sqrt(ax * ax + ay * ay + az * az) if acc_ok else 0.0
+    c = (ax / na, ay / na, az / na) if acc_ok and na > 0.0 and math.isfinite(na) else (0.0, 0.0, 1.0)
+    init_state(st, c, (0.0, 0.0, 0.0), p0c, p0b)
+    st[I_INIT] = 1.0
+    st[I_YAW] = yaw
+    st[I_CY] = math.cos(yaw)
+    st[I_SY] = math.sin(yaw)
+    st[I_NSTEP] = nstep
+    st[I_SKIP] = nskip
+    return STATUS_RESTARTED
 
 
 @njit(**_NB)
@@ -737,16 +780,18 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     """Advance the filter by one sample.
 
     ``g*`` gyroscope (rad/s), ``a*`` accelerometer (m/s^2), ``h`` sample period (s).
-    Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer not finite) or STATUS_SKIPPED
-    (gyroscope not finite: nothing changes, h is carried over). With every option of
-    ``cfg`` off this is the published filter.
+    Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer not finite, or beyond ACC_LIMIT),
+    STATUS_SKIPPED (gyroscope not finite or beyond GYR_LIMIT: nothing changes, h is carried
+    over) or STATUS_RESTARTED (the step would have left the state non-finite: the filter
+    starts again from this sample). With every option of ``cfg`` off this is the published
+    filter.
     """
     st[I_NSTEP] += 1.0
-    if not (math.isfinite(gx) and math.isfinite(gy) and math.isfinite(gz)):
+    if not (abs(gx) < GYR_LIMIT and abs(gy) < GYR_LIMIT and abs(gz) < GYR_LIMIT):  # also NaN
         return _skip(st, h)
     h = h + st[I_PEND]
     st[I_PEND] = 0.0
-    acc_ok = math.isfinite(ax) and math.isfinite(ay) and math.isfinite(az)
+    acc_ok = abs(ax) < ACC_LIMIT and abs(ay) < ACC_LIMIT and abs(az) < ACC_LIMIT
     _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h)
     nine = st[I_NINE] != 0.0
     coupled = cfg[C_COUPLING] != 0.0 and cfg[C_ACC_LP_S] > 0.0
@@ -784,6 +829,8 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
             _shift_by(st, I_SK, st[I_K] - k0, st[I_K + 1] - k1, st[I_K + 2] - k2)
     _project(st, nine, status == STATUS_OK, ax, ay, az, cfg[C_G0])
     _yaw(st, cfg, gx, gy, gz, h, nine)
+    if not _state_finite(st):
+        return _restart(st, ax, ay, az, acc_ok)
     return status
 
 

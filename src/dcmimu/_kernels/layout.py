@@ -37,6 +37,8 @@ STATE = (
     ("SKIP", 1, "number of skipped gyroscope samples"),
     ("NSTEP", 1, "number of steps taken"),
     ("INIT", 1, "1 once c has been taken from the accelerometer"),
+    ("P0C", 1, "the initial variance of c (p_dcm2_init), kept for a restart"),
+    ("P0B", 1, "the initial variance of the bias (p_bias2_init), kept for a restart"),
     ("LPINIT", 1, "1 once the low-passes have been initialised"),
     ("HLAST", 1, "cache: the sample period the four gains below were computed for, s"),
     ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
