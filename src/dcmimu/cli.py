@@ -28,11 +28,43 @@ ax/acc_x/accel_x/...) or without one (6 columns gx..az, or 7 with time first), c
 semicolon or tab separated; BROAD-style HDF5 or MAT (imu_gyr, imu_acc, sampling_rate);
 PX4 ULog .ulg (sensor_combined or vehicle_imu; FRD axes converted); ROS 1 .bag or ROS 2
 bag folder/.db3/.mcap with sensor_msgs/Imu (--topic to choose).
-Output (CSV, or Parquet for -o *.parquet): time_ns (integer time kept exactly) or time_s,
-roll/pitch/yaw in degrees (ZYX; yaw is relative), the quaternion (sensor to navigation;
---frame, --quat-order), gyro biases and their 1-sigma in deg/s, and a status (0 full
-step, 1 no accelerometer update, 2 gyroscope sample skipped). One row per input row.
+Output (CSV, or Parquet for -o *.parquet; -o - for standard output; without -o only the
+summary): time_ns (integer time kept exactly) or time_s, roll/pitch/yaw in degrees (ZYX;
+yaw is relative), the quaternion (sensor to navigation; --frame, --quat-order), gyro
+biases and their 1-sigma in deg/s in the output frame's body axes, and a status (0 full
+step, 1 no accelerometer update, 2 gyroscope sample skipped, 3 filter restarted). One row
+per input row.
 """
+
+
+PLOT_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg")
+
+
+class OutFile(click.ParamType):
+    """An output file: its directory must exist; a figure gets a known format (no suffix
+    means .png); ``-`` is standard output where allowed."""
+
+    name = "FILE"
+
+    def __init__(self, plot: bool = False, stdout: bool = False) -> None:
+        self.plot = plot
+        self.stdout = stdout
+
+    def convert(self, value, param, ctx):
+        if self.stdout and value == "-":
+            return "-"
+        p = pathlib.Path(value)
+        if self.plot:
+            if p.suffix == "":
+                p = p.with_suffix(".png")
+            elif p.suffix.lower().lstrip(".") not in PLOT_FORMATS:
+                self.fail(f"{value}: figures are written as {', '.join(PLOT_FORMATS)}, not {p.suffix}", param, ctx)
+        if p.is_dir():
+            self.fail(f"{value} is a directory; give a file name", param, ctx)
+        parent = p.parent if str(p.parent) else pathlib.Path(".")
+        if not parent.is_dir():
+            self.fail(f"the directory {parent} does not exist (create it first)", param, ctx)
+        return str(p)
 
 
 @contextlib.contextmanager
@@ -108,8 +140,20 @@ def _dask_client(address: str):
         raise InputError("--dask needs dask.distributed: pip install 'dcmimu[dask]'") from None
     try:
         return Client(address, timeout="5s")
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address!r} (expected e.g. tcp://host:8786): "
+                         f"{exc}") from None
+
+
+def _pose(text):
+    """--pose "roll,pitch" in degrees."""
+    if not text:
+        return (0.0, 0.0)
+    try:
+        r, p = (float(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"--pose takes roll,pitch in degrees (e.g. 0,-90), got {text!r}") from None
+    return (r, p)
 
 
 def _lazy_progress(desc: str):
@@ -157,7 +201,9 @@ def main(ctx: click.Context) -> None:
 
 @main.command(epilog=EXAMPLES_RUN)
 @click.argument("input", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write the results as CSV here.")
+@click.option("-o", "--output", type=OutFile(stdout=True),
+              help="Write the results (one row per input row) here: CSV, or Parquet for *.parquet; '-' for "
+              "standard output. Without it only the summary is printed.")
 @click.option("--columns", help="Comma-separated CSV columns (names or 0-based indices): gx,gy,gz,ax,ay,az, "
               "optionally with the time column first.")
 @click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default="rad/s", show_default=True)
@@ -181,7 +227,7 @@ def main(ctx: click.Context) -> None:
               help="Output frame (docs/conventions.md): enu (z up, FLU body), nwu, or ned (z down, FRD body).")
 @click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True,
               help="Quaternion column order in the output.")
-@click.option("--plot", type=click.Path(dir_okay=False), help="Draw angles and biases into this PNG.")
+@click.option("--plot", type=OutFile(plot=True), help="Draw angles and biases into this figure (.png, .pdf, .svg).")
 def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, params_file, init, cal_file,
         smooth, topic, frame, quat_order, plot) -> None:
     """Estimate attitude and gyro biases for one recording INPUT."""
@@ -193,7 +239,7 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, 
                         smooth, frame, quat_order)
         cb, close = _lazy_progress("filtering")
         try:
-            fr = process_file(input, output, opts, progress=cb)
+            fr = process_file(input, None if output == "-" else output, opts, progress=cb)
         finally:
             close()
         for w in fr.warnings:
@@ -211,11 +257,13 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, 
         if res.gyr_scale is not None:
             click.echo("gyro scale-factor error estimate [%, + = reads high]: "
                        + ", ".join(f"{100 * v:+.2f}" for v in res.gyr_scale), err=True)
-        if output:
-            click.echo(f"wrote {output}", err=True)
-        else:
+        if output == "-":
             sys.stdout.write(write_csv(None, res, t=t, t_ns=rec.t_ns if rate is None else None, frame=frame,
                                        quat_order=quat_order))
+        elif output:
+            click.echo(f"wrote {output}", err=True)
+        else:
+            click.echo("(no rows written: give -o FILE, or -o - for standard output)", err=True)
         if plot:
             from dcmimu.experiments.plots import plot_result
 
@@ -224,8 +272,8 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, 
 
 
 @main.command()
-@click.option("--plot", type=click.Path(dir_okay=False), default="dcmimu-demo.png", show_default=True,
-              help="Where to write the figure.")
+@click.option("--plot", type=OutFile(plot=True), default="dcmimu-demo.png", show_default=True,
+              help="Where to write the figure (.png, .pdf, .svg).")
 def demo(plot) -> None:
     """Run on the sample recording shipped with dcmimu and compare with its ground truth.
 
@@ -447,7 +495,7 @@ orientation, sensor to navigation, z up), movement.
 
 @main.command(epilog=EXAMPLES_SIM)
 @click.argument("test", type=click.Choice(["rotation", "acceleration", "warmup", "random", "poses", "turntable"]))
-@click.option("-o", "--output", type=click.Path(dir_okay=False), required=True, help="CSV or HDF5 (.h5/.hdf5).")
+@click.option("-o", "--output", type=OutFile(), required=True, help="CSV or HDF5 (.h5/.hdf5).")
 @click.option("--device", type=click.Choice(["A", "B", "ideal"]), default="B", show_default=True)
 @click.option("--rate", type=float, default=150.0, show_default=True, help="Sampling rate, Hz.")
 @click.option("--seed", type=int, default=0, show_default=True)
@@ -478,7 +526,7 @@ def simulate(test, output, device, rate, seed, bias, jitter, drop, duration, tem
             truth = sim.acceleration_test(rate, seed=seed, jitter=jitter)
         elif test == "warmup":
             truth = sim.warmup(rate, duration_s=duration or 2400.0, jitter=jitter, seed=seed,
-                               tilt_deg=tuple(float(v) for v in pose.split(",")) if pose else (0.0, 0.0))
+                               tilt_deg=_pose(pose))
         elif test == "poses":
             truth = sim.static_poses(rate, temperature_c=temperature)
         elif test == "turntable":
@@ -573,7 +621,7 @@ def _units_options(f):
             click.option("--rate", type=float, help="Sampling rate, Hz (files without a time column)."),
             click.option("--base", type=click.Path(dir_okay=False),
                          help="Start from this calibration file: the parts not fitted are kept."),
-            click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,
+            click.option("-o", "--output", type=OutFile(), required=True,
                          help="Calibration file (JSON) to write.")]):
         f = opt(f)
     return f

@@ -98,6 +98,18 @@ def to_frame(q: ArrayLike, frame: str = "enu") -> np.ndarray:
     return out * np.where(out[..., :1] < 0, -1.0, 1.0)
 
 
+def body_matrix(frame: str = "enu") -> np.ndarray:
+    """The 3×3 matrix that takes a vector from dcmimu's body axes (FLU) to ``frame``'s body
+    axes (FRD for "ned": x, −y, −z). Every frame's body axes are FLU's up to signs and order,
+    so standard deviations transform with its absolute values."""
+    if frame not in FRAMES:
+        raise ValueError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    w, x, y, z = FRAMES[frame][1]  # q_out = N q B*: a body vector v becomes R(B) v
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
 def quat_from_rotvec(v: ArrayLike) -> np.ndarray:
     """(N, 4) quaternions (w, x, y, z) of rotation vectors (N, 3): angle |v| about v/|v|."""
     v = np.asarray(v, dtype=float)

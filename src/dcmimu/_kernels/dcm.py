@@ -181,7 +181,7 @@ def _state_finite(st):
 
 
 @njit(**_NB)
-def _restart(st, ax, ay, az, acc_ok):
+def _restart(st, cfg, ax, ay, az, acc_ok):
     """Start the filter again, as at its first sample, after a step that would have left the
     state non-finite: c from this accelerometer sample (else vertical), b = 0, P0, the yaw kept
     where it was (NaN-safe), counters kept."""
@@ -193,6 +193,8 @@ def _restart(st, ax, ay, az, acc_ok):
     na = math.sqrt(ax * ax + ay * ay + az * az) if acc_ok else 0.0
     c = (ax / na, ay / na, az / na) if acc_ok and na > 0.0 and math.isfinite(na) else (0.0, 0.0, 1.0)
     init_state(st, c, (0.0, 0.0, 0.0), p0c, p0b)
+    if cfg[C_SCALE_P0] > 0.0:
+        _init_cov9(st, cfg[C_SCALE_P0])
     st[I_INIT] = 1.0
     st[I_YAW] = yaw
     st[I_CY] = math.cos(yaw)
@@ -830,7 +832,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     _project(st, nine, status == STATUS_OK, ax, ay, az, cfg[C_G0])
     _yaw(st, cfg, gx, gy, gz, h, nine)
     if not _state_finite(st):
-        return _restart(st, ax, ay, az, acc_ok)
+        return _restart(st, cfg, ax, ay, az, acc_ok)
     return status
 
 

@@ -13,7 +13,8 @@ from dcmimu.orientation import euler_from_quat
 
 def plot_result(res: Result, path: Union[str, pathlib.Path], t: Optional[np.ndarray] = None,
                 ref_quat: Optional[np.ndarray] = None, title: str = "", credit: str = "") -> None:
-    """Angles (deg) and gyroscope biases with ±1σ (deg/s) against time, saved as PNG."""
+    """Angles (deg) and gyroscope biases with ±1σ (deg/s) against the time since the first
+    sample (s), saved in the format of the file name's suffix (PNG, PDF, SVG, ...)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -21,6 +22,8 @@ def plot_result(res: Result, path: Union[str, pathlib.Path], t: Optional[np.ndar
 
     if t is None:
         t = np.cumsum(res.dt) - res.dt[0]
+    else:
+        t = np.asarray(t, dtype=float) - float(t[0])  # not epoch time on the axis
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     names = ("roll", "pitch", "yaw")
     colors = ("tab:blue", "tab:orange", "tab:green")

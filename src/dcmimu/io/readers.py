@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import math
 import pathlib
 import re
@@ -190,6 +191,46 @@ def _read_mat(p: pathlib.Path) -> Recording:
     return Recording(gyr, acc, None, rate, None, ref, mov, str(p))
 
 
+def _memory_limit() -> int:
+    """Bytes one input array may take: half the machine's memory (16 GB if unknown)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
+    except (ValueError, OSError, AttributeError):
+        return 16 * 2**30
+
+
+def _h5_numbers(f, name: str, p: pathlib.Path) -> np.ndarray:
+    """A numeric dataset, checked (kind, size) before it is read."""
+    import h5py
+
+    obj = f[name]
+    if not isinstance(obj, h5py.Dataset):
+        raise InputError(f"{p}: {name} is a group, expected a dataset of numbers")
+    if obj.dtype.kind not in "fiub":
+        raise InputError(f"{p}: {name} holds {obj.dtype} values, expected numbers")
+    nbytes = int(np.prod(obj.shape, dtype=np.float64) * 8)
+    if nbytes > _memory_limit():
+        raise InputError(f"{p}: {name} declares shape {obj.shape} ({nbytes / 2**30:.0f} GiB as float64), more than "
+                         "this machine can hold; split the recording")
+    return np.asarray(obj[()], dtype=float)
+
+
+def _h5_rate(f, p: pathlib.Path) -> Optional[float]:
+    v = f.attrs["sampling_rate"] if "sampling_rate" in f.attrs else None
+    if v is None and "sampling_rate" in f:
+        v = _h5_numbers(f, "sampling_rate", p).ravel()
+        v = v[0] if v.size else None
+    if v is None:
+        return None
+    try:
+        rate = float(np.asarray(v).ravel()[0])
+    except (TypeError, ValueError, IndexError):
+        raise InputError(f"{p}: sampling_rate must be a number in Hz, got {v!r}") from None
+    if not (math.isfinite(rate) and rate > 0):
+        raise InputError(f"{p}: sampling_rate must be a positive number in Hz, got {rate!r}")
+    return rate
+
+
 def _read_hdf5(p: pathlib.Path, transpose: bool = False) -> Recording:
     import h5py
 
@@ -197,26 +238,34 @@ def _read_hdf5(p: pathlib.Path, transpose: bool = False) -> Recording:
         f = h5py.File(p, "r")
     except OSError as exc:
         raise InputError(f"{p}: not a readable HDF5 file ({exc})") from None
-    with f:
-        missing = [k for k in ("imu_gyr", "imu_acc") if k not in f]
-        if missing:
-            raise InputError(f"{p}: HDF5 file lacks dataset(s) {', '.join(missing)} "
-                             f"(BROAD layout expected: imu_gyr, imu_acc, attribute sampling_rate); has {', '.join(f.keys()) or 'nothing'}")
-        gyr = np.asarray(f["imu_gyr"][:], dtype=float)
-        acc = np.asarray(f["imu_acc"][:], dtype=float)
-        if transpose:
-            gyr, acc = gyr.T, acc.T
-        if gyr.ndim != 2 or gyr.shape[1] != 3 or acc.shape != gyr.shape:
-            raise InputError(f"{p}: imu_gyr and imu_acc must both be N×3, got {gyr.shape} and {acc.shape}")
-        rate = float(f.attrs["sampling_rate"]) if "sampling_rate" in f.attrs else None
-        if rate is None and "sampling_rate" in f:
-            rate = float(np.asarray(f["sampling_rate"][()]).ravel()[0])
-        t = np.asarray(f["t"][:], dtype=float) if "t" in f else None
-        ref = np.asarray(f["opt_quat"][:], dtype=float) if "opt_quat" in f else None
-        mov = np.asarray(f["movement"][:]).ravel().astype(bool) if "movement" in f else None
-        if transpose and ref is not None:
-            ref = ref.T
-        temp = np.asarray(f["imu_temp"][:], dtype=float) if "imu_temp" in f else None
+    try:
+        with f:
+            return _hdf5_recording(f, p, transpose)
+    except InputError:
+        raise
+    except (OSError, RuntimeError, KeyError, TypeError, ValueError) as exc:  # damaged structure or data
+        raise InputError(f"{p}: damaged HDF5 file ({type(exc).__name__}: {exc})") from None
+
+
+def _hdf5_recording(f, p: pathlib.Path, transpose: bool) -> Recording:
+    missing = [k for k in ("imu_gyr", "imu_acc") if k not in f]
+    if missing:
+        raise InputError(f"{p}: HDF5 file lacks dataset(s) {', '.join(missing)} "
+                         f"(BROAD layout expected: imu_gyr, imu_acc, attribute sampling_rate); has "
+                         f"{', '.join(f.keys()) or 'nothing'}")
+    gyr = _h5_numbers(f, "imu_gyr", p)
+    acc = _h5_numbers(f, "imu_acc", p)
+    if transpose:
+        gyr, acc = gyr.T, acc.T
+    if gyr.ndim != 2 or gyr.shape[1] != 3 or acc.shape != gyr.shape:
+        raise InputError(f"{p}: imu_gyr and imu_acc must both be N×3, got {gyr.shape} and {acc.shape}")
+    rate = _h5_rate(f, p)
+    t = _h5_numbers(f, "t", p).ravel() if "t" in f else None
+    ref = _h5_numbers(f, "opt_quat", p) if "opt_quat" in f else None
+    mov = _h5_numbers(f, "movement", p).ravel().astype(bool) if "movement" in f else None
+    if transpose and ref is not None:
+        ref = ref.T
+    temp = _h5_numbers(f, "imu_temp", p).ravel() if "imu_temp" in f else None
     return Recording(gyr, acc, t, rate if t is None else None, temp, ref, mov, str(p))
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from dcmimu.errors import InputError
 from dcmimu.filter import Result
-from dcmimu.orientation import FRAMES, euler_from_quat, to_frame
+from dcmimu.orientation import FRAMES, body_matrix, euler_from_quat, to_frame
 
 #: Columns after the time column (wxyz order shown).
 RESULT_COLUMNS = ("roll_deg", "pitch_deg", "yaw_deg", "qw", "qx", "qy", "qz",
@@ -54,11 +54,14 @@ def result_columns(res: Result, t: Optional[np.ndarray] = None, t_ns: Optional[n
     order = (0, 1, 2, 3) if quat_order == "wxyz" else (1, 2, 3, 0)
     for name, k in zip(names, order):
         cols[name] = q[:, k]
-    d = np.degrees
+    # the biases in the output frame's body axes (FRD for ned)
+    B = body_matrix(frame)
+    bias = np.degrees(res.bias @ B.T)
+    bias_std = np.degrees(res.bias_std @ np.abs(B).T)
     for i, ax in enumerate("xyz"):
-        cols[f"bias_{ax}_dps"] = d(res.bias[:, i])
+        cols[f"bias_{ax}_dps"] = bias[:, i]
     for i, ax in enumerate("xyz"):
-        cols[f"bias_std_{ax}_dps"] = d(res.bias_std[:, i])
+        cols[f"bias_std_{ax}_dps"] = bias_std[:, i]
     cols["status"] = res.status.astype(np.int8)
     return cols
 
