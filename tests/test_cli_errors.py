@@ -131,3 +131,14 @@ def test_outputs_follow_the_frame_and_go_where_asked(files, tmp_path):
     fig = tmp_path / "fig"
     res = r.invoke(main, ["run", str(p), "--plot", str(fig)])
     assert res.exit_code == 0 and (tmp_path / "fig.png").exists() and f"wrote {fig}.png" in res.output
+
+
+def test_subpackages_after_a_plain_import():
+    """As the README shows: dcmimu.baselines.madgwick(...) after `import dcmimu`."""
+    import dcmimu
+
+    s = simulate(5, 100.0, seed=0)
+    assert dcmimu.baselines.madgwick(s.gyr, s.acc, rate=100.0).quat.shape == (len(s.t), 4)
+    assert dcmimu.simulate.platforms.PLATFORMS
+    with pytest.raises(AttributeError):
+        dcmimu.nothing_here

@@ -140,3 +140,33 @@ def test_the_issues_reproducers():
     for kw in (dict(g0=1e300), dict(q_bias2=1e30), dict(joseph="no")):
         with pytest.raises(InputError):
             Params(**kw)
+
+
+def test_timing_problems_are_said_in_words():
+    """A one-hour gap, a 150 kHz apparent rate, heavy jitter and a saturated gyroscope warn; an
+    all-NaN gyroscope is refused; a clean recording says nothing."""
+    import warnings
+
+    from dcmimu.errors import TimingWarning
+    from dcmimu.simulate import simulate
+
+    s = simulate(30, 100.0, seed=4)
+
+    def said(t=None, gyr=None, **kw):
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always")
+            estimate(s.gyr if gyr is None else gyr, s.acc, t=s.t if t is None else t, **kw)
+        return " ".join(str(x.message) for x in w if issubclass(x.category, TimingWarning))
+
+    assert said() == ""
+    gap = s.t.copy()
+    gap[1500:] += 3600.0
+    assert "gap" in said(t=gap) and "3.6e+03 s" in said(t=gap)
+    assert "kHz" in said(t=s.t / 1500.0)
+    rng = np.random.default_rng(0)
+    assert "jitter" in said(t=np.cumsum(rng.uniform(0.001, 0.03, len(s.t))))
+    sat = s.gyr.copy()
+    sat[:, 2] = np.clip(sat[:, 2] * 40.0, -np.radians(250.0), np.radians(250.0))
+    assert "saturates" in said(gyr=sat)
+    with pytest.raises(InputError, match="no gyroscope sample is finite"):
+        estimate(np.full_like(s.gyr, np.nan), s.acc, t=s.t)

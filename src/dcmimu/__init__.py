@@ -5,11 +5,23 @@
 >>> res.roll, res.pitch, res.yaw, res.quat, res.bias      # doctest: +SKIP
 """
 
-from dcmimu.errors import DcmimuWarning, InputError, UnitsWarning
+from dcmimu.errors import DcmimuWarning, InputError, TimingWarning, UnitsWarning
 from dcmimu.filter import DCMIMU, FilterState, Result, estimate
 from dcmimu.params import Params
 
 __version__ = "0.1.0"
 
+#: Subpackages loaded on first use (``dcmimu.baselines.madgwick(...)`` works after a plain
+#: ``import dcmimu``, without paying for matplotlib or h5py up front).
+_LAZY = ("baselines", "batch", "calibration", "experiments", "io", "orientation", "simulate")
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return importlib.import_module(f"dcmimu.{name}")
+    raise AttributeError(f"module 'dcmimu' has no attribute {name!r}")
+
 __all__ = ["DCMIMU", "DcmimuWarning", "FilterState", "InputError", "Params", "Result",
-           "UnitsWarning", "estimate", "__version__"]
+           "TimingWarning", "UnitsWarning", "estimate", "__version__"]

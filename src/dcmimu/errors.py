@@ -15,3 +15,8 @@ class DcmimuWarning(UserWarning):
 
 class UnitsWarning(DcmimuWarning):
     """The magnitudes suggest other units than the ones assumed."""
+
+
+class TimingWarning(DcmimuWarning):
+    """The timestamps or the samples look odd: gaps, heavy jitter, an implausible rate, a
+    saturated gyroscope."""

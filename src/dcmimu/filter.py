@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike
 
 from dcmimu._kernels import dcm as _k
 from dcmimu._kernels import smoother as _sm
-from dcmimu.errors import InputError, UnitsWarning
+from dcmimu.errors import InputError, TimingWarning, UnitsWarning
 from dcmimu.params import Params
 
 Init = Literal["accel", "params"]
@@ -261,6 +261,40 @@ def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
     return msgs
 
 
+def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
+    """Plain-language doubts about the timing and the gyroscope (empty when they look right):
+    gaps, heavy jitter, a rate no IMU logs at, a gyroscope stuck at its full scale."""
+    msgs = []
+    n = h.size
+    med = float(np.median(h))
+    if n > 2:
+        big = np.flatnonzero(h[1:] > max(10.0 * med, 0.5)) + 1
+        if big.size:
+            k = int(big[np.argmax(h[big])])
+            msgs.append(f"{big.size} gap(s) in the timestamps, the longest {h[k]:.3g} s before sample {k + 1} "
+                        f"(the median step is {med:.3g} s): the attitude is predicted across a gap, so the yaw "
+                        "and tilt may jump there")
+        if 1.0 / med > 2e4:
+            msgs.append(f"the timestamps give {1.0 / med / 1e3:.0f} kHz, faster than IMUs log: is the time column "
+                        "in the unit you said (CLI: --time-unit)?")
+        jit = float(np.std(h[1:]) / med)
+        if jit > 0.5:
+            msgs.append(f"the sample period varies by {100 * jit:.0f} % (std/median): heavy timing jitter or "
+                        "dropped samples; the filter uses each step's own period")
+    with np.errstate(invalid="ignore"):
+        for i, ax in enumerate("xyz"):
+            col = np.abs(gyr[:, i])
+            col = col[np.isfinite(col)]
+            if col.size < 100:
+                continue
+            top = float(col.max())
+            at_top = float(np.mean(col >= 0.999 * top))
+            if top >= 4.0 and at_top >= 0.01:
+                msgs.append(f"the gyroscope's {ax} axis sits at {math.degrees(top):.0f} °/s in {100 * at_top:.1f} % "
+                            "of the samples: it saturates (its full scale), and the attitude is wrong there")
+    return msgs
+
+
 def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
              dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
              params: Optional[Params] = None, init: Init = "accel", cov: bool = False,
@@ -307,6 +341,10 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     n = g.shape[0]
     for msg in check_units(g, a, params.g0):
         warnings.warn(msg, UnitsWarning, stacklevel=2)
+    if not np.isfinite(g).all(axis=1).any():
+        raise InputError("no gyroscope sample is finite: nothing to estimate from (is the gyroscope column empty?)")
+    for msg in check_timing(h, g):
+        warnings.warn(msg, TimingWarning, stacklevel=2)
 
     st = _initial_state(params)
     if smooth:

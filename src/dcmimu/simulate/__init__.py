@@ -1,7 +1,8 @@
 """Simulated IMU recordings with exact truth.
 
 Trajectories (:mod:`.trajectories`): the paper's rotation test and acceleration test, a
-static warm-up, and smooth random motion. Sensors (:mod:`.sensor`): white noise, constant
+static warm-up, and smooth random motion. Platforms (:mod:`.platforms`): a ground vehicle,
+a multirotor and a handheld sensor with their vibration and two sensor grades, at any rate. Sensors (:mod:`.sensor`): white noise, constant
 and random-walk bias, bias and gain linear in temperature (the 24-parameter model of
 docs/equations.md §7), misalignment, quantisation; device presets ``DEVICE_A`` (industrial) and
 ``DEVICE_B`` (hobby board). Timing: sample-time jitter and dropped samples. Everything
@@ -19,8 +20,10 @@ from dcmimu.errors import InputError
 from dcmimu.simulate.sensor import CALIBRATED, DEVICE_A, DEVICE_B, DEVICES, Device, Simulation, measure
 from dcmimu.simulate.trajectories import (SIX_POSES, Truth, acceleration_test, random_motion, rotation_test, shorten,
                                           static_poses, turntable, warmup)
+from dcmimu.simulate import platforms  # noqa: E402  (vehicle, multirotor, handheld; sensor grades)
+from dcmimu.simulate.platforms import GRADES, PLATFORMS, platform_recording  # noqa: E402
 
-__all__ = ["CALIBRATED", "DEVICES", "DEVICE_A", "DEVICE_B", "Device", "Simulation", "Truth", "acceleration_test", "drop_samples",
+__all__ = ["GRADES", "PLATFORMS", "platform_recording", "platforms", "CALIBRATED", "DEVICES", "DEVICE_A", "DEVICE_B", "Device", "Simulation", "Truth", "acceleration_test", "drop_samples",
            "measure", "random_motion", "rotation_test", "simulate", "static_poses", "turntable", "warmup", "SIX_POSES"]
 
 
