@@ -170,3 +170,26 @@ def test_timing_problems_are_said_in_words():
     assert "saturates" in said(gyr=sat)
     with pytest.raises(InputError, match="no gyroscope sample is finite"):
         estimate(np.full_like(s.gyr, np.nan), s.acc, t=s.t)
+
+
+@settings(max_examples=max(20, N_CASES // 5), derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(recordings())
+def test_smoother_rows_are_finite_or_refused(rec):
+    """The smoother under the same inputs: finite rows or InputError, never a numerical error."""
+    gyr, acc, timing, params = rec
+    try:
+        res = estimate(gyr, acc, params=params, smooth=True, **timing)
+    except InputError:
+        return
+    assert np.isfinite(res.quat).all() and np.isfinite(res.bias).all()
+
+
+def test_smoother_survives_a_singular_prediction_covariance():
+    from dcmimu._kernels.smoother import _solve
+
+    A = np.zeros((3, 3))
+    A[0, 0] = 2.0
+    B = np.ones((3, 2))
+    assert np.allclose(_solve(A, B), [[0.5, 0.5], [0, 0], [0, 0]])
+    assert np.allclose(_solve(2.0 * np.eye(3), B), 0.5)

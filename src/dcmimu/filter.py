@@ -322,8 +322,8 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         states on, the (c, b) block of the 9×9 covariance).
     smooth : bool
         Offline: run the Rauch–Tung–Striebel smoother over the filter's results (uses
-        every sample, past and future, for each estimate; about 0.5 kB of memory per
-        sample). Yaw is then integrated from the smoothed bias with the "row" method.
+        every sample, past and future, for each estimate; about 1.1 kB of memory per
+        sample with the scale-error states, 0.6 kB without). Yaw is then integrated from the smoothed bias with the "row" method.
     progress : callable(done, total), optional
         Called after each chunk of samples.
 

@@ -119,7 +119,7 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
                 for j in range(3):
                     F[i, 6 + j] = F[i, 3 + j] * f[12 + j]
         # C = Pk F^T Pn^-1  <=>  C^T = Pn^-1 (F Pk)
-        C = np.linalg.solve(Pn, F @ Pk).T
+        C = _solve(Pn, F @ Pk).T
         d = xs[k + 1] - xm[k + 1]
         x = xp[k] + C @ d
         L = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
@@ -132,6 +132,16 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
             Ps_diag[k, i] = Ps[i, i]
         if want:
             Ps_out[k] = Ps
+
+
+@njit(**_NB)
+def _solve(A, B):
+    """A^-1 B; for a singular A (a state with no uncertainty left) the least-squares
+    solution through the pseudo-inverse, so the pass never stops."""
+    try:
+        return np.linalg.solve(A, B)
+    except Exception:
+        return np.linalg.pinv(A) @ B
 
 
 @njit(**_NB)
