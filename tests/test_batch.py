@@ -31,6 +31,18 @@ def files(tmp_path_factory):
     return d, paths, str(bad)
 
 
+_REAL_JOB = bt._job
+
+
+def _dying_job(src, out, options, digest):
+    """bt._job, except that the worker is killed on log2.csv (module level: it must pickle)."""
+    import signal
+
+    if src.endswith("log2.csv"):
+        os.kill(os.getpid(), signal.SIGKILL)
+    return _REAL_JOB(src, out, options, digest)
+
+
 def _contents(rows):
     return {os.path.basename(r["output"]): open(r["output"], "rb").read() for r in rows if r["status"] == "ok"}
 
@@ -94,10 +106,74 @@ def test_batch_cli(files, tmp_path):
     d, paths, bad = files
     r = CliRunner().invoke(main, ["batch", str(d / "log*.csv"), bad, "--out", str(tmp_path), "--jobs", "2",
                                   "--format", "parquet"])
-    assert r.exit_code == 0, r.output
+    assert r.exit_code == 1, r.output  # a file failed: nonzero, and the others were done
     assert "4 processed, 0 up to date, 1 failed" in r.output and "broken.csv" in r.output
     assert (tmp_path / "log0.parquet").exists()
     r = CliRunner().invoke(main, ["batch", str(d / "nothing*.csv"), "--out", str(tmp_path)])
     assert r.exit_code == 2 and "no file matches" in r.output
     r = CliRunner().invoke(main, ["batch", paths[0], "--out", str(tmp_path), "--dask", "tcp://127.0.0.1:1"])
     assert r.exit_code == 2 and "cannot reach the Dask scheduler" in r.output
+
+
+def test_colliding_names_get_distinct_outputs(tmp_path):
+    """a.csv and a.hdf5 in one folder, and an input called summary.csv: every output is its
+    own file, none is the summary, and each row points at its own output."""
+    d = tmp_path / "in"
+    d.mkdir()
+    s = simulate(10, 100.0, seed=1, rest_s=2.0)
+    write_recording_csv(d / "a.csv", s.t, s.gyr, s.acc)
+    s.write_hdf5(d / "a.hdf5")
+    write_recording_csv(d / "summary.csv", s.t, s.gyr, s.acc)
+    rows = bt.run([str(d / "a.csv"), str(d / "a.hdf5"), str(d / "summary.csv")], tmp_path / "out")
+    outs = [r["output"] for r in rows]
+    assert [r["status"] for r in rows] == ["ok"] * 3 and len(set(outs)) == 3
+    assert all(os.path.basename(o) != "summary.csv" for o in outs)
+    assert all(os.path.exists(o) for o in outs)
+    again = bt.run([str(d / "a.csv"), str(d / "a.hdf5"), str(d / "summary.csv")], tmp_path / "out")
+    assert [r["status"] for r in again] == ["skipped"] * 3  # a rerun finds each up to date
+
+
+def test_an_input_changed_while_processing_is_redone(tmp_path, monkeypatch):
+    """The up-to-date record holds the input's size and time from before processing."""
+    s = simulate(10, 100.0, seed=2, rest_s=2.0)
+    p = tmp_path / "x.csv"
+    write_recording_csv(p, s.t, s.gyr, s.acc)
+    real = bt.process_file
+
+    def touching(path, output, options=bt.Options(), progress=None):
+        fr = real(path, output, options, progress)
+        write_recording_csv(p, s.t, s.gyr * 1.01, s.acc)  # the logger appended / rewrote it meanwhile
+        return fr
+
+    monkeypatch.setattr(bt, "process_file", touching)
+    assert bt.run([str(p)], tmp_path / "o")[0]["status"] == "ok"
+    monkeypatch.setattr(bt, "process_file", real)
+    assert bt.run([str(p)], tmp_path / "o")[0]["status"] == "ok"  # not taken for up to date
+
+
+def test_a_killed_worker_costs_one_file_not_the_batch(files, tmp_path, monkeypatch):
+    """A pool worker killed (SIGKILL) on one file: that file is retried once, then recorded as
+    failed; every other file is done and the summary is written."""
+    d, paths, _bad = files
+    monkeypatch.setattr(bt, "_job", _dying_job)
+    rows = bt.run(paths, tmp_path / "k", jobs=2)
+    by = {os.path.basename(r["file"]): r for r in rows}
+    assert by["log2.csv"]["status"] == "error" and "died twice" in by["log2.csv"]["message"]
+    assert all(by[f"log{i}.csv"]["status"] == "ok" for i in (0, 1, 3))
+    assert (tmp_path / "k" / "summary.csv").read_text().count("\n") == len(paths) + 1
+
+
+def test_ctrl_c_leaves_a_summary(files, tmp_path):
+    """Interrupted after the first file: KeyboardInterrupt goes on up, and summary.csv lists the
+    finished file and the others as interrupted."""
+    d, paths, _bad = files
+    seen = []
+
+    def progress(row):
+        seen.append(row)
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        bt.run(paths, tmp_path / "c", progress=progress)
+    text = (tmp_path / "c" / "summary.csv").read_text()
+    assert text.count("interrupted before it finished") == len(paths) - 1 and ",ok," in text

@@ -133,17 +133,36 @@ def expand(inputs: Sequence[str]) -> list[str]:
     return out
 
 
+RESERVED = ("summary.csv",)
+
+
 def output_names(paths: Sequence[str], out_dir, suffix: str = ".csv") -> list[pathlib.Path]:
-    """One output per input, named after the input; clashing names get their folder prefixed."""
+    """One distinct output per input, named after the input. Names that clash get the input's
+    folder prefixed, then its extension (``a.csv`` and ``a.h5`` give ``a_csv`` and ``a_h5``),
+    then a number; the summary's name is never taken."""
     d = pathlib.Path(out_dir)
+    absp = [os.path.abspath(p) for p in paths]
+    common = os.path.commonpath(absp) if len(absp) > 1 else os.path.dirname(absp[0])
     stems = [pathlib.Path(p).stem for p in paths]
     names = []
-    for p, s in zip(paths, stems):
+    for p, s in zip(absp, stems):
         if stems.count(s) > 1:
-            parts = pathlib.Path(os.path.relpath(os.path.abspath(p), os.path.commonpath([os.path.abspath(x) for x in paths])))
-            s = "__".join(parts.with_suffix("").parts)
-        names.append(d / f"{s}{suffix}")
-    return names
+            rel = pathlib.Path(os.path.relpath(p, common))
+            s = "__".join(rel.with_suffix("").parts)
+        names.append(s)
+    for i, (p, s) in enumerate(zip(absp, names)):  # still clashing: the same stem, other extensions
+        if names.count(s) > 1 or f"{s}{suffix}" in RESERVED:
+            names[i] = f"{s}_{pathlib.Path(p).suffix.lstrip('.') or 'noext'}"
+    seen: dict[str, int] = {}
+    out = []
+    for s in names:
+        k = seen.get(s, 0)
+        seen[s] = k + 1
+        name = f"{s}{suffix}" if k == 0 else f"{s}_{k}{suffix}"
+        while name in RESERVED:
+            name = "_" + name
+        out.append(d / name)
+    return out
 
 
 def _up_to_date(src: str, out: pathlib.Path, digest: str) -> bool:
@@ -165,6 +184,7 @@ def _job(src: str, out: str, options: Options, digest: str) -> dict:
     row = dict.fromkeys(SUMMARY_COLUMNS)
     row.update(file=src, output=out, status="ok", message="")
     try:
+        st = os.stat(src)  # before processing: an input that changes meanwhile is redone next time
         fr = process_file(src, out, options)
         rec, res = fr.recording, fr.result
         dt = np.asarray(res.dt)
@@ -174,7 +194,6 @@ def _job(src: str, out: str, options: Options, digest: str) -> dict:
                    acc_missing=int(len(res.predict_only)), warnings="; ".join(fr.warnings))
         if fr.errors is not None:
             row.update(inclination_deg=round(fr.errors.inclination, 6), heading_deg=round(fr.errors.heading, 6))
-        st = os.stat(src)
         pathlib.Path(out + ".json").write_text(json.dumps(dict(digest=digest, input_mtime_ns=st.st_mtime_ns,
                                                                input_size=st.st_size)))
     except InputError as exc:
@@ -192,8 +211,9 @@ def run(paths: Sequence[str], out_dir, options: Options = Options(), *, jobs: in
     ``jobs`` > 1 uses a local process pool; ``client`` (a ``distributed.Client``) sends the
     same jobs to a Dask cluster. ``progress`` is called with each finished row.
     """
-    paths = expand(paths)
-    d = pathlib.Path(out_dir)
+    given = expand(paths)
+    paths = [os.path.abspath(p) for p in given]  # workers may run elsewhere: resolve here
+    d = pathlib.Path(out_dir).resolve()
     d.mkdir(parents=True, exist_ok=True)
     outs = output_names(paths, d, suffix)
     digest = options.digest()
@@ -201,7 +221,7 @@ def run(paths: Sequence[str], out_dir, options: Options = Options(), *, jobs: in
     todo = []
     for i, (src, out) in enumerate(zip(paths, outs)):
         if not force and os.path.exists(src) and _up_to_date(src, out, digest):
-            rows[i] = dict(dict.fromkeys(SUMMARY_COLUMNS), file=src, output=str(out), status="skipped",
+            rows[i] = dict(dict.fromkeys(SUMMARY_COLUMNS), file=given[i], output=str(out), status="skipped",
                            message="output up to date (use force to redo)")
             if progress:
                 progress(rows[i])
@@ -209,29 +229,100 @@ def run(paths: Sequence[str], out_dir, options: Options = Options(), *, jobs: in
             todo.append((i, src, str(out)))
 
     def done(i, row):
+        row["file"] = given[i]  # as the user gave it
         rows[i] = row
         if progress:
             progress(row)
 
-    if client is not None:
-        from distributed import as_completed
-
-        futs = {client.submit(_job, src, out, options, digest, pure=False): i for i, src, out in todo}
-        for fut in as_completed(futs):
-            done(futs[fut], fut.result())
-    elif jobs > 1 and len(todo) > 1:
-        from concurrent.futures import ProcessPoolExecutor, as_completed as cf_completed
-
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futs = {pool.submit(_job, src, out, options, digest): i for i, src, out in todo}
-            for fut in cf_completed(futs):
-                done(futs[fut], fut.result())
-    else:
-        for i, src, out in todo:
-            done(i, _job(src, out, options, digest))
-    table = [rows[i] for i in range(len(paths))]
-    write_summary(table, d / "summary.csv")
+    interrupted = False
+    try:
+        if client is not None:
+            _run_dask(client, todo, options, digest, done)
+        elif jobs > 1 and len(todo) > 1:
+            _run_pool(jobs, todo, options, digest, done)
+        else:
+            for i, src, out in todo:
+                done(i, _job(src, out, options, digest))
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        for i, src, out in todo:  # whatever did not finish is in the summary too
+            if i not in rows:
+                rows[i] = dict(dict.fromkeys(SUMMARY_COLUMNS), file=given[i], output=out, status="error",
+                               message="interrupted before it finished" if interrupted else "not run")
+        table = [rows[i] for i in range(len(paths))]
+        write_summary(table, d / "summary.csv")
+    if interrupted:
+        raise KeyboardInterrupt
     return table
+
+
+def _failed(src: str, out: str, exc: BaseException) -> dict:
+    row = dict(dict.fromkeys(SUMMARY_COLUMNS), file=src, output=out, status="error")
+    row["message"] = f"the worker died twice on this file ({type(exc).__name__}: {exc})"
+    return row
+
+
+def _run_pool(jobs, todo, options, digest, done) -> None:
+    """A local process pool. When a worker dies (killed, out of memory) the pool breaks and
+    every unfinished file with it; those are retried one at a time, each in a worker of its
+    own, so that only the file that kills its worker is recorded as failed."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    broken = []
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_die_with_parent) as pool:
+        futs = {pool.submit(_job, src, out, options, digest): (i, src, out) for i, src, out in todo}
+        try:
+            for fut in as_completed(futs):
+                i, src, out = futs[fut]
+                try:
+                    done(i, fut.result())
+                except BrokenProcessPool:
+                    broken.append((i, src, out))
+        except KeyboardInterrupt:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+    for i, src, out in broken:
+        with ProcessPoolExecutor(max_workers=1, initializer=_die_with_parent) as alone:
+            try:
+                done(i, alone.submit(_job, src, out, options, digest).result())
+            except BrokenProcessPool as exc:
+                done(i, _failed(src, out, exc))
+
+
+def _die_with_parent() -> None:
+    """Pool workers end when the main process does (Linux: PR_SET_PDEATHSIG), instead of
+    writing outputs for a run nobody waits for."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
+def _run_dask(client, todo, options, digest, done) -> None:
+    """Jobs on a Dask cluster, with absolute paths (workers share the filesystem, not the
+    working directory); a job whose worker dies is resubmitted once."""
+    from distributed import as_completed
+
+    futs = {client.submit(_job, src, out, options, digest, pure=False): (i, src, out, 0) for i, src, out in todo}
+    ac = as_completed(futs)
+    for fut in ac:
+        i, src, out, k = futs.pop(fut)
+        try:
+            done(i, fut.result())
+        except Exception as exc:  # KilledWorker, lost connection: once more, then failed
+            if k == 0:
+                nf = client.submit(_job, src, out, options, digest, pure=False)
+                futs[nf] = (i, src, out, 1)
+                ac.add(nf)
+            else:
+                done(i, _failed(src, out, exc))
+
+
 
 
 def write_summary(rows: list[dict], path) -> None:

@@ -844,6 +844,10 @@ def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_un
             with tqdm(total=len(paths), desc="batch", unit="file", file=sys.stderr) as bar:
                 rows = bt.run(paths, out, opts, jobs=jobs, client=client, force=force, suffix="." + fmt,
                               progress=lambda row: bar.update(1))
+        except KeyboardInterrupt:
+            click.echo(f"interrupted; the summary of what finished is in {pathlib.Path(out) / 'summary.csv'}",
+                       err=True)
+            sys.exit(130)
         finally:
             if client is not None:
                 client.close()
@@ -853,8 +857,8 @@ def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_un
         click.echo(f"{n_ok} processed, {n_skip} up to date, {len(bad)} failed; summary: {pathlib.Path(out) / 'summary.csv'}")
         for r in bad:
             click.echo(f"  failed: {r['file']}: {r['message']}")
-        if bad and not n_ok and not n_skip:
-            sys.exit(1)
+        if bad:
+            sys.exit(1)  # some files failed (the summary says which)
 
 
 EXAMPLES_TUNE = """
