@@ -35,7 +35,7 @@ def test_csv_explicit_columns_and_no_header(tmp_path):
 @pytest.mark.parametrize("text,msg", [
     ("", "empty"),
     ("gx,gy,gz,ax,ay,az\n", "no data rows"),
-    ("t,gx,gy,gz,ax,ay,az\n0,1,2,3,4,5,6\n0.1,1,2,3\n", "truncated"),
+    ("t,gx,gy,gz,ax,ay,az\n0,1,2,3,4,5,6\n0.1,1,2,3\n0.2,1,2,3,4,5,6\n", "truncated"),
     ("t,gx,gy,gz,ax,ay\n0,1,2,3,4,5\n", "az"),
     ("t,gx,gyr_x,gy,gz,ax,ay,az\n0,1,1,2,3,4,5,6\n", "ambiguous"),
     ("gx,gy,gz,ax,ay,az\n1,2,3,4,5,6\n", "rate"),
@@ -78,3 +78,41 @@ def test_time_in_ms_without_unit_warns(tmp_path):
     p = _write(tmp_path, "ms.csv", "t,gx,gy,gz,ax,ay,az\n" + "\n".join(f"{i * 5},0,0,0,0,0,9.8" for i in range(5)))
     with pytest.warns(dcmimu.UnitsWarning, match="time-unit"):
         read(p)
+
+
+def test_units_in_the_header_and_lenient_rows(tmp_path):
+    """Units written in the header are used (and a contradicting option refused); a comment
+    header with units (EuRoC style); semicolons with a second header row (--skip-rows,
+    --delimiter); a truncated last line and repeated timestamps dropped with a warning."""
+    import warnings
+
+    from dcmimu.errors import DcmimuWarning
+
+    rows = "\n".join(f"{k * 10},{57.29577951308232 * k},0,0,0,0,1" for k in range(5))
+    p = _write(tmp_path, "u.csv", "t_ms,gx (deg/s),gy (deg/s),gz (deg/s),ax [g],ay [g],az [g]\n" + rows + "\n")
+    rec = read(p)
+    assert np.allclose(rec.gyr[:, 0], np.arange(5)) and np.allclose(rec.acc[:, 2], 9.80665)
+    assert np.allclose(rec.t, np.arange(5) * 0.01) and "units from its header" in rec.source
+    with pytest.raises(InputError, match="header says the gyr columns are in deg/s"):
+        read(p, gyr_unit="rad/s")
+    assert np.allclose(read(p, gyr_unit="deg/s").gyr[:, 0], np.arange(5))
+    e = _write(tmp_path, "euroc.csv", "#timestamp [ns],w_x [rad s^-1],w_y [rad s^-1],w_z [rad s^-1],"
+               "a_x [m s^-2],a_y [m s^-2],a_z [m s^-2]\n"
+               + "\n".join(f"{1403636579758555392 + 5_000_000 * k},0.1,0,0,0,0,9.8" for k in range(4)) + "\n")
+    rec = read(e)  # columns found by name, the time unit from "[ns]"
+    assert rec.t_ns[0] == 1403636579758555392 and np.all(np.diff(rec.t_ns) == 5_000_000)
+    semi = _write(tmp_path, "semi.csv", "exported by a logger v2\nt;gx;gy;gz;ax;ay;az\n"
+                  + "\n".join(f"{k * 0.01};0;0;0;0;0;9.8" for k in range(5)) + "\n")
+    assert len(read(semi, skip_rows=1, delimiter=";")) == 5
+    dup = _write(tmp_path, "dup.csv", "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,0,0,0,0,9.8\n"
+                 "0.01,0,0,0,0,0,9.8\n0.02,0,0,0,0,0,9.8\n0.03,0,0")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always", DcmimuWarning)
+        rec = read(dup)
+    said = " ".join(str(x.message) for x in w)
+    assert len(rec) == 3 and "repeated timestamp" in said and "truncated" in said
+    h5 = tmp_path / "x.h5"
+    from dcmimu.simulate import simulate
+    simulate(2, 50.0).write_hdf5(h5)
+    with pytest.raises(InputError, match="--columns apply to CSV files only"):
+        read(h5, columns=["a"] * 6)

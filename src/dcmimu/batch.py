@@ -33,9 +33,9 @@ class Options:
     """How each file is read and processed (plain values, so that jobs pickle)."""
 
     columns: Optional[tuple] = None
-    gyr_unit: str = "rad/s"
-    acc_unit: str = "m/s2"
-    time_unit: str = "s"
+    gyr_unit: Optional[str] = None  # None: the CSV header's unit, else SI
+    acc_unit: Optional[str] = None
+    time_unit: Optional[str] = None
     rate: Optional[float] = None
     topic: Optional[str] = None
     params: dict = field(default_factory=lambda: Params().to_dict())
@@ -44,6 +44,8 @@ class Options:
     smooth: bool = False
     frame: str = "enu"
     quat_order: str = "wxyz"
+    delimiter: Optional[str] = None
+    skip_rows: int = 0
 
     def digest(self) -> str:
         d = dataclasses.asdict(self)
@@ -75,7 +77,8 @@ def process_file(path, output: Optional[str], options: Options = Options(),
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DcmimuWarning)
         rec = read(path, columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
-                   acc_unit=options.acc_unit, time_unit=options.time_unit, rate=options.rate, topic=options.topic)
+                   acc_unit=options.acc_unit, time_unit=options.time_unit, rate=options.rate, topic=options.topic,
+                   delimiter=options.delimiter, skip_rows=options.skip_rows)
         try:
             params = Params.from_dict(dict(options.params))
         except (TypeError, ValueError) as exc:

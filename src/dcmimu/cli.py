@@ -67,6 +67,25 @@ class OutFile(click.ParamType):
         return str(p)
 
 
+def _reading_options(f):
+    """The options that say how to read a file, declared once (run, batch, calibrate)."""
+    for opt in reversed([
+            click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default=None,
+                         help="Unit of the gyroscope columns (default: the one in the CSV header, e.g. "
+                              "'gx (deg/s)', else rad/s)."),
+            click.option("--acc-unit", type=click.Choice(["m/s2", "g"]), default=None,
+                         help="Unit of the accelerometer columns (default: the header's, else m/s2)."),
+            click.option("--time-unit", type=click.Choice(["s", "ms", "us", "ns"]), default=None,
+                         help="Unit of the time column (default: the header's, e.g. 't_ms' or "
+                              "'timestamp [ns]', else s)."),
+            click.option("--delimiter", help="CSV field separator (one character, or tab/space; default: found "
+                                             "from the data)."),
+            click.option("--skip-rows", type=click.IntRange(min=0), default=0, show_default=True,
+                         help="Lines to skip at the top of a CSV before its header.")]):
+        f = opt(f)
+    return f
+
+
 @contextlib.contextmanager
 def _user_errors():
     """Print library warnings as one line each; turn input errors into exit code 2."""
@@ -88,7 +107,7 @@ def _flush(caught) -> None:
 
 
 def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file, smooth,
-             frame, quat_order):
+             frame, quat_order, delimiter=None, skip_rows=0):
     """The per-file options of `run` and `batch`, validated."""
     from dcmimu.batch import Options
     from dcmimu.params import Params
@@ -108,7 +127,7 @@ def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, par
     cols = tuple(c.strip() for c in columns.split(",")) if columns else None
     return Options(columns=cols, gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate, topic=topic,
                    params=params.to_dict(), init=init, calibration=cal_file, smooth=smooth, frame=frame,
-                   quat_order=quat_order)
+                   quat_order=quat_order, delimiter=delimiter, skip_rows=skip_rows)
 
 
 def _load_params(path: str):
@@ -200,16 +219,13 @@ def main(ctx: click.Context) -> None:
 
 
 @main.command(epilog=EXAMPLES_RUN)
-@click.argument("input", type=click.Path(dir_okay=False))
+@click.argument("input", type=click.Path())
 @click.option("-o", "--output", type=OutFile(stdout=True),
               help="Write the results (one row per input row) here: CSV, or Parquet for *.parquet; '-' for "
               "standard output. Without it only the summary is printed.")
 @click.option("--columns", help="Comma-separated CSV columns (names or 0-based indices): gx,gy,gz,ax,ay,az, "
               "optionally with the time column first.")
-@click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default="rad/s", show_default=True)
-@click.option("--acc-unit", type=click.Choice(["m/s2", "g"]), default="m/s2", show_default=True)
-@click.option("--time-unit", type=click.Choice(["s", "ms", "us", "ns"]), default="s", show_default=True,
-              help="Unit of the time column.")
+@_reading_options
 @click.option("--rate", type=float, help="Sampling rate in Hz (for files without a time column; overrides it).")
 @click.option("--g0", type=float, help="Local gravity in m/s^2 (default 9.8189, Helsinki).")
 @click.option("--paper", is_flag=True, help="Use the published filter exactly (Params.paper()).")
@@ -228,7 +244,7 @@ def main(ctx: click.Context) -> None:
 @click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True,
               help="Quaternion column order in the output.")
 @click.option("--plot", type=OutFile(plot=True), help="Draw angles and biases into this figure (.png, .pdf, .svg).")
-def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, params_file, init, cal_file,
+def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, g0, paper, params_file, init, cal_file,
         smooth, topic, frame, quat_order, plot) -> None:
     """Estimate attitude and gyro biases for one recording INPUT."""
     from dcmimu.batch import process_file
@@ -236,7 +252,7 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, rate, g0, paper, 
 
     with _user_errors():
         opts = _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file,
-                        smooth, frame, quat_order)
+                        smooth, frame, quat_order, delimiter, skip_rows)
         cb, close = _lazy_progress("filtering")
         try:
             fr = process_file(input, None if output == "-" else output, opts, progress=cb)
@@ -614,10 +630,8 @@ def _read_many(inputs, units):
 
 
 def _units_options(f):
+    f = _reading_options(f)
     for opt in reversed([
-            click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default="rad/s", show_default=True),
-            click.option("--acc-unit", type=click.Choice(["m/s2", "g"]), default="m/s2", show_default=True),
-            click.option("--time-unit", type=click.Choice(["s", "ms", "us", "ns"]), default="s", show_default=True),
             click.option("--rate", type=float, help="Sampling rate, Hz (files without a time column)."),
             click.option("--base", type=click.Path(dir_okay=False),
                          help="Start from this calibration file: the parts not fitted are kept."),
@@ -647,12 +661,13 @@ def _base(path):
 @_units_options
 @click.option("--g0", type=float, default=9.8189, show_default=True, help="Local gravity, m/s^2.")
 @click.option("--min-static", type=float, default=3.0, show_default=True, help="Shortest static pose, s.")
-def calibrate_accel(inputs, gyr_unit, acc_unit, time_unit, rate, base, output, g0, min_static) -> None:
+def calibrate_accel(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, base, output, g0, min_static) -> None:
     """Six-position accelerometer calibration from static poses in INPUTS."""
     from dcmimu import calibration
 
     with _user_errors():
-        recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate))
+        recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate,
+                                        delimiter=delimiter, skip_rows=skip_rows))
         poses, temps = [], []
         for name, rec in recs:
             segs = calibration.static_segments(rec.gyr, rec.acc, _rate_of(rec), min_s=min_static)
@@ -688,7 +703,7 @@ def calibrate_accel(inputs, gyr_unit, acc_unit, time_unit, rate, base, output, g
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False))
 @_units_options
 @click.option("--static", "static", is_flag=True, help="Bias only, from the static parts (gain 1).")
-def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, rate, base, output, static) -> None:
+def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, base, output, static) -> None:
     """Gyroscope gain and bias against a reference rate (or bias only with --static)."""
     import math
 
@@ -696,7 +711,8 @@ def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, rate, base, output, st
     from dcmimu.orientation import body_rates
 
     with _user_errors():
-        recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate))
+        recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate,
+                                        delimiter=delimiter, skip_rows=skip_rows))
         b0 = _base(base)
         if static:
             parts = []
@@ -738,7 +754,7 @@ def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, rate, base, output, st
 @_units_options
 @click.option("--window", type=int, default=501, show_default=True, help="Temperature moving average, samples.")
 @click.option("--g0", type=float, default=9.8189, show_default=True)
-def calibrate_temperature(inputs, gyr_unit, acc_unit, time_unit, rate, base, output, window, g0) -> None:
+def calibrate_temperature(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, base, output, window, g0) -> None:
     """Temperature dependence: two calibration files (cold, warm) or static warm-up recordings."""
     from dcmimu import calibration
 
@@ -760,7 +776,8 @@ def calibrate_temperature(inputs, gyr_unit, acc_unit, time_unit, rate, base, out
             info = dict(method="two temperatures", files=list(inputs), temperatures=[ta, tb])
             click.echo(f"line through the calibrations at {ta:.1f} C and {tb:.1f} C")
         else:
-            recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate))
+            recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate,
+                                        delimiter=delimiter, skip_rows=skip_rows))
             b0 = _base(base)
             temps, gyrs, poses = [], [], []
             for name, rec in recs:
@@ -813,9 +830,7 @@ options); --force redoes them. Results are identical to `dcmimu run` file by fil
 @click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default="csv", show_default=True,
               help="Output format of each result.")
 @click.option("--columns", help="CSV columns, as for `dcmimu run` (same for every file).")
-@click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default="rad/s", show_default=True)
-@click.option("--acc-unit", type=click.Choice(["m/s2", "g"]), default="m/s2", show_default=True)
-@click.option("--time-unit", type=click.Choice(["s", "ms", "us", "ns"]), default="s", show_default=True)
+@_reading_options
 @click.option("--rate", type=float, help="Sampling rate, Hz, for files without time.")
 @click.option("--topic", help="ULog message or ROS topic.")
 @click.option("--g0", type=float, help="Local gravity, m/s^2.")
@@ -826,7 +841,8 @@ options); --force redoes them. Results are identical to `dcmimu run` file by fil
 @click.option("--smooth", is_flag=True, help="Offline RTS smoother.")
 @click.option("--frame", type=click.Choice(["enu", "nwu", "ned"]), default="enu", show_default=True)
 @click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True)
-def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_unit, time_unit, rate, topic, g0,
+def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
+          rate, topic, g0,
           paper, params_file, init, cal_file, smooth, frame, quat_order) -> None:
     """Run the estimator over many recordings (globs accepted), locally or on Dask."""
     from tqdm import tqdm
@@ -837,7 +853,7 @@ def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_un
         if jobs < 1:
             raise InputError("--jobs must be at least 1")
         opts = _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file,
-                        smooth, frame, quat_order)
+                        smooth, frame, quat_order, delimiter, skip_rows)
         paths = bt.expand(inputs)
         client = _dask_client(dask_address) if dask_address else None
         try:

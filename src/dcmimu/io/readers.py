@@ -14,7 +14,7 @@ from typing import Optional, Sequence, Union
 
 import numpy as np
 
-from dcmimu.errors import InputError, UnitsWarning
+from dcmimu.errors import DcmimuWarning, InputError, UnitsWarning
 
 GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACC_UNITS = {"m/s2": 1.0, "g": 9.80665}
@@ -97,8 +97,9 @@ def _check_unit(kind: str, unit: str, table: dict) -> float:
 
 
 def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str, int]]] = None,
-         gyr_unit: str = "rad/s", acc_unit: str = "m/s2", time_unit: str = "s",
-         rate: Optional[float] = None, topic: Optional[str] = None) -> Recording:
+         gyr_unit: Optional[str] = None, acc_unit: Optional[str] = None, time_unit: Optional[str] = None,
+         rate: Optional[float] = None, topic: Optional[str] = None, delimiter: Optional[str] = None,
+         skip_rows: int = 0) -> Recording:
     """Read an IMU recording into SI units and dcmimu's sensor axes (FLU, +g up at rest).
 
     Parameters
@@ -110,9 +111,16 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
     columns : sequence of 6 or 7 names or 0-based indices, optional
         CSV columns for gx, gy, gz, ax, ay, az, optionally preceded by the time column.
         Without it, columns are found by header name (gx, gyr_x, gyro_x, ax, acc_x, t, time, ...).
-    gyr_unit : {"rad/s", "deg/s"}
-    acc_unit : {"m/s2", "g"}
-    time_unit : {"s", "ms", "us", "ns"}
+    gyr_unit : {"rad/s", "deg/s"}, optional
+    acc_unit : {"m/s2", "g"}, optional
+    time_unit : {"s", "ms", "us", "ns"}, optional
+        Units of a CSV's columns. Not given: the unit written in the header (``gx (deg/s)``,
+        ``ax [g]``, ``#timestamp [ns]``, ``t_ms``), else SI (rad/s, m/s², s). A given unit that
+        contradicts the header is an error.
+    delimiter : str, optional
+        CSV field separator (one character, or "tab"/"space"); found from the data if not given.
+    skip_rows : int
+        Lines to skip at the top of a CSV before its header (e.g. a second header row).
     rate : float, optional
         Sampling rate in Hz, for a CSV without a time column (overrides it otherwise).
     topic : str, optional
@@ -125,9 +133,14 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
         Missing, empty, truncated or ambiguous files, with a one-line reason.
     """
     p = pathlib.Path(path)
-    gs = _check_unit("gyroscope", gyr_unit, GYR_UNITS)
-    as_ = _check_unit("accelerometer", acc_unit, ACC_UNITS)
-    ts = _check_unit("time", time_unit, TIME_UNITS)
+    for kind, unit, table in (("gyroscope", gyr_unit, GYR_UNITS), ("accelerometer", acc_unit, ACC_UNITS),
+                              ("time", time_unit, TIME_UNITS)):
+        if unit is not None:
+            _check_unit(kind, unit, table)
+    gs = GYR_UNITS[gyr_unit or "rad/s"]
+    as_ = ACC_UNITS[acc_unit or "m/s2"]
+    if not (isinstance(skip_rows, (int, np.integer)) and skip_rows >= 0):
+        raise InputError(f"skip_rows must be a whole number >= 0, got {skip_rows!r}")
     from dcmimu.io import rosbag, ulog
 
     if not p.exists():
@@ -139,22 +152,28 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
     suffix = p.suffix.lower()
     if topic is not None and suffix != ".ulg" and not rosbag.is_rosbag(p):
         raise InputError("--topic applies to ULog and ROS bag files only")
+    csv_like = not (suffix == ".ulg" or rosbag.is_rosbag(p) or suffix == ".mat" or suffix in HDF5_SUFFIXES)
+    if not csv_like:
+        given = [o for o, v in (("--columns", columns), ("--delimiter", delimiter), ("--skip-rows", skip_rows or None),
+                                ("--time-unit", time_unit)) if v is not None]
+        if given:
+            raise InputError(f"{p}: {', '.join(given)} apply to CSV files only (this format names its own fields)")
     if suffix == ".ulg" or rosbag.is_rosbag(p):
         rec = ulog.read_ulog(p, topic) if suffix == ".ulg" else rosbag.read_rosbag(p, topic)
-        if gyr_unit != "rad/s" or acc_unit != "m/s2":
+        if gyr_unit not in (None, "rad/s") or acc_unit not in (None, "m/s2"):
             raise InputError(f"{p}: this format stores SI units (rad/s, m/s²); drop --gyr-unit/--acc-unit")
     elif suffix == ".mat":
         rec = _read_mat(p)
-        if gyr_unit != "rad/s" or acc_unit != "m/s2":
+        if gs != 1.0 or as_ != 1.0:
             rec = Recording(rec.gyr * gs, rec.acc * as_, rec.t, rec.rate, rec.temperature,
                             rec.ref_quat, rec.movement, rec.source)
     elif suffix in HDF5_SUFFIXES:
         rec = _read_hdf5(p)
-        if gyr_unit != "rad/s" or acc_unit != "m/s2":
+        if gs != 1.0 or as_ != 1.0:
             rec = Recording(rec.gyr * gs, rec.acc * as_, rec.t, rec.rate, rec.temperature,
                             rec.ref_quat, rec.movement, rec.source)
     else:
-        rec = _read_csv(p, columns, gs, as_, ts)
+        rec = _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows)
     if rate is not None:
         if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
             raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
@@ -269,18 +288,55 @@ def _hdf5_recording(f, p: pathlib.Path, transpose: bool) -> Recording:
     return Recording(gyr, acc, t, rate if t is None else None, temp, ref, mov, str(p))
 
 
-def _read_csv(p, columns, gs, as_, ts) -> Recording:
+#: Units written in a header, e.g. "gx (deg/s)", "ax [g]", "#timestamp [ns]", "w_x [rad s^-1]".
+_HEADER_UNITS = {
+    "gyr": {"rad/s": "rad/s", "rads-1": "rad/s", "rad/sec": "rad/s", "deg/s": "deg/s", "dps": "deg/s",
+            "°/s": "deg/s", "degs-1": "deg/s", "deg/sec": "deg/s"},
+    "acc": {"m/s2": "m/s2", "m/s^2": "m/s2", "ms-2": "m/s2", "m/s²": "m/s2", "g": "g"},
+    "t": {"s": "s", "sec": "s", "ms": "ms", "us": "us", "µs": "us", "ns": "ns"},
+}
+
+
+def _header_unit(name: str, kind: str) -> Optional[str]:
+    m = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]", name)
+    if not m:
+        return None
+    u = m.group(1).strip().lower().replace(" ", "").replace("^-1", "-1").replace("^-2", "-2")
+    return _HEADER_UNITS[kind].get(u)
+
+
+def _resolve_unit(p, kind: str, given: Optional[str], header: Optional[list], cols: list, option: str,
+                  default: str) -> tuple[str, bool]:
+    """The unit of a group of columns: the one given, else the header's, else SI. A header and
+    an option that disagree are an error. Returns (unit, taken from the header)."""
+    found = {u for u in (_header_unit(header[c], kind) for c in cols) if u} if header else set()
+    if len(found) > 1:
+        raise InputError(f"{p}: the header gives different units for the {kind} columns: {', '.join(sorted(found))}")
+    h = found.pop() if found else None
+    if given is not None and h is not None and given != h:
+        raise InputError(f"{p}: the header says the {kind} columns are in {h}, but {option} {given} was given; "
+                         "drop the option or correct the header")
+    return (given or h or default), (given is None and h is not None)
+
+
+def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_rows=0) -> Recording:
     try:
         text = p.read_text(encoding="utf-8-sig", errors="strict")
     except UnicodeDecodeError:
         raise InputError(f"{p}: not a text file (expected CSV)") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    raw_lines = text.splitlines()[int(skip_rows):]
+    lines = [ln for ln in raw_lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
-        raise InputError(f"{p}: no data lines")
-    try:
-        delim = csv.Sniffer().sniff("\n".join(lines[:20]), delimiters=",;\t ").delimiter
-    except csv.Error:
-        delim = ","
+        raise InputError(f"{p}: no data lines" + (f" after skipping {skip_rows} rows" if skip_rows else ""))
+    if delimiter is not None:
+        delim = {"tab": "\t", "\\t": "\t", "space": " "}.get(delimiter, delimiter)
+        if len(delim) != 1:
+            raise InputError(f"--delimiter must be one character (or tab, space), got {delimiter!r}")
+    else:
+        try:
+            delim = csv.Sniffer().sniff("\n".join(lines[:20]), delimiters=",;\t ").delimiter
+        except csv.Error:
+            delim = ","
     first = next(csv.reader([lines[0]], delimiter=delim, skipinitialspace=True))
 
     def numeric(row):
@@ -291,7 +347,13 @@ def _read_csv(p, columns, gs, as_, ts) -> Recording:
             return False
 
     header = None if numeric(first) else [c.strip() for c in first]
-    body_lines = lines[1:] if header is not None else lines
+    if header is None:  # a header written as a comment: "#timestamp [ns],w_RS_S_x [rad s^-1],..."
+        hashed = [ln for ln in raw_lines if ln.lstrip().startswith("#") and delim in ln]
+        if hashed:
+            cand = next(csv.reader([hashed[-1].lstrip()[1:]], delimiter=delim, skipinitialspace=True))
+            if len(cand) == len(first) and not numeric(cand):
+                header = [c.strip() for c in cand]
+    body_lines = lines[1:] if header is not None and not numeric(first) else lines
     if not body_lines:
         raise InputError(f"{p}: a header but no data rows")
     width = len(header) if header is not None else len(first)
@@ -307,21 +369,37 @@ def _read_csv(p, columns, gs, as_, ts) -> Recording:
     body = None
     if data is None:
         body = list(csv.reader(io.StringIO("\n".join(body_lines)), delimiter=delim, skipinitialspace=True))
+        if len(body) == 1 and len(body[0]) < width:
+            raise InputError(f"{p}: no complete data rows: the only data line has {len(body[0])} of {width} fields "
+                             "(truncated file)")
+        if body and len(body[-1]) < width and all(len(r) == width for r in body[:-1]):
+            warnings.warn(f"{p}: the last line has {len(body[-1])} of {width} fields (a truncated file?); "
+                          "it was dropped", DcmimuWarning, stacklevel=3)
+            body = body[:-1]
+            body_lines = body_lines[:-1]
         for i, r in enumerate(body):
             if len(r) != width:
-                raise InputError(f"{p}: line {i + (2 if header else 1)} has {len(r)} fields, expected {width} "
+                raise InputError(f"{p}: data row {i + 1} has {len(r)} fields, expected {width} "
                                  "(truncated or malformed file)")
         try:
             data = np.array([[float(v) if v.strip() != "" else np.nan for v in r] for r in body])
         except ValueError as exc:
             raise InputError(f"{p}: non-numeric value in the data ({exc})") from None
+        if data.size == 0:
+            raise InputError(f"{p}: no complete data rows")
 
     idx = _map_columns(p, header, width, columns)
-    if "t" in idx and header is not None and ts == 1.0:
-        # a unit in the time column's name (t_ms, time_us, timestamp_ns) when --time-unit is left at s
+    gu, g_hdr = _resolve_unit(p, "gyr", gyr_unit, header, [idx["gx"], idx["gy"], idx["gz"]], "--gyr-unit", "rad/s")
+    au, a_hdr = _resolve_unit(p, "acc", acc_unit, header, [idx["ax"], idx["ay"], idx["az"]], "--acc-unit", "m/s2")
+    tu, t_hdr = _resolve_unit(p, "t", time_unit, header, [idx["t"]] if "t" in idx else [], "--time-unit", "s")
+    gs, as_, ts = GYR_UNITS[gu], ACC_UNITS[au], TIME_UNITS[tu]
+    if "t" in idx and header is not None and time_unit is None and not t_hdr:
+        # a unit in the time column's name (t_ms, time_us, timestamp_ns) when --time-unit is not given
         m = re.fullmatch(r"(?:t|time|timestamp|ts)_?(ms|us|ns)", header[idx["t"]].strip().lower())
         if m:
             ts = TIME_UNITS[m.group(1)]
+            t_hdr = True
+    from_header = [u for u, f in ((gu, g_hdr), (au, a_hdr)) if f] + ([f"time in {tu}"] if t_hdr and ts != 1.0 else [])
     gyr = data[:, [idx["gx"], idx["gy"], idx["gz"]]] * gs
     acc = data[:, [idx["ax"], idx["ay"], idx["az"]]] * as_
     t = data[:, idx["t"]] * ts if "t" in idx else None
@@ -351,7 +429,20 @@ def _read_csv(p, columns, gs, as_, ts) -> Recording:
     if all(k in idx for k in ("rw", "rx", "ry", "rz")):
         ref = data[:, [idx["rw"], idx["rx"], idx["ry"], idx["rz"]]]
         mov = np.nan_to_num(data[:, idx["movement"]]) != 0 if "movement" in idx else np.ones(len(data), bool)
-    return Recording(gyr, acc, t, None, temp, ref, mov, str(p), t_ns)
+    if t is not None and t.size > 1:
+        dup = np.flatnonzero(np.diff(t) == 0) + 1
+        if dup.size:
+            warnings.warn(f"{p}: {dup.size} repeated timestamp(s), the first in data row {int(dup[0]) + 1}; "
+                          "the repeated rows were dropped", DcmimuWarning, stacklevel=3)
+            keep = np.ones(t.size, dtype=bool)
+            keep[dup] = False
+            gyr, acc, t = gyr[keep], acc[keep], t[keep]
+            t_ns = t_ns[keep] if t_ns is not None else None
+            temp = temp[keep] if temp is not None else None
+            ref = ref[keep] if ref is not None else None
+            mov = mov[keep] if mov is not None else None
+    src = str(p) + (f" (units from its header: {', '.join(from_header)})" if from_header else "")
+    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns)
 
 
 def _map_columns(p, header, width, columns) -> dict:
