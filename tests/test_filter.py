@@ -757,3 +757,34 @@ def test_still_variance_fades_while_the_bias_is_unknown():
     flat = _tilt_decay(cold.replace(r_acc2_still=0.0), 0.05, n=400)
     assert abs(_tilt_decay(cold, 0.05, n=400) - flat) < 0.05 * flat
     assert _tilt_decay(cold.replace(r_still_bias_std=0.0), 0.05, n=400) > 2.0 * flat
+
+
+@pytest.mark.parametrize("params", [Params(), Params.paper(), Params(gyr_scale_std=0.0)])
+def test_a_recording_in_parts_equals_it_in_one_call(params):
+    """estimate(..., state=res.state) goes on exactly where the previous part stopped: the
+    parts together are bit for bit the whole (with timestamps, the first period of a part comes
+    from the previous part's last timestamp)."""
+    from dcmimu.simulate import simulate
+
+    s = simulate(40, 200.0, seed=3, jitter=0.2)
+    cuts = [(0, 3000), (3000, 3001), (3001, 6000), (6000, len(s.t))]
+    dt = np.concatenate(([np.median(np.diff(s.t[:3000]))], np.diff(s.t)))
+    whole = estimate(s.gyr, s.acc, dt=dt, params=params)
+    parts, state = [], None
+    for a, b in cuts:
+        r = estimate(s.gyr[a:b], s.acc[a:b], t=s.t[a:b], params=params, state=state)
+        state = r.state
+        parts.append(r)
+    for name in ("quat", "bias", "bias_std", "yaw", "status"):
+        assert np.array_equal(np.concatenate([getattr(r, name) for r in parts]), getattr(whole, name)), name
+    assert parts[-1].state.t_last == s.t[-1]
+    # the streaming filter takes the same state, and the batch one the streaming filter's
+    f = DCMIMU(params)
+    f.set_state(parts[1].state)
+    for k in range(3001, 6000):
+        f.update(s.gyr[k], s.acc[k], dt[k])
+    assert np.allclose(f.quat, parts[2].quat[-1], atol=1e-12)
+    with pytest.raises(InputError, match="go on after"):
+        estimate(s.gyr[:10], s.acc[:10], t=s.t[:10], params=params, state=parts[-1].state)
+    with pytest.raises(InputError, match="FilterState"):
+        estimate(s.gyr[:10], s.acc[:10], rate=200.0, state="yesterday")

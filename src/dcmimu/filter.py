@@ -62,6 +62,10 @@ class Result:
     gyr_scale : (3,) ndarray or None
         Estimated scale-factor error k of each gyroscope axis at the end of the run (the
         rate is taken as (1 − k)·(g − b)); None when ``params.gyr_scale_std`` is 0.
+    state : FilterState or None
+        The filter after the last sample: pass it as ``estimate(..., state=res.state)`` to go
+        on with the next part of a recording exactly as if it were one (None from the
+        smoother, which looks at the whole recording at once).
     """
 
     quat: np.ndarray
@@ -77,6 +81,7 @@ class Result:
     cov: Optional[np.ndarray]
     params: Params
     gyr_scale: Optional[np.ndarray] = None
+    state: Optional["FilterState"] = None
 
     def __len__(self) -> int:
         return self.quat.shape[0]
@@ -158,7 +163,7 @@ def _as_samples(name: str, a: ArrayLike) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def prepare_inputs(gyr: ArrayLike, acc: ArrayLike, *, rate=None, dt=None, t=None
+def prepare_inputs(gyr: ArrayLike, acc: ArrayLike, *, rate=None, dt=None, t=None, t_prev=None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Validated float64 (N, 3) gyr and acc and the per-sample periods (s)."""
     g = _as_samples("gyr", gyr)
@@ -167,12 +172,13 @@ def prepare_inputs(gyr: ArrayLike, acc: ArrayLike, *, rate=None, dt=None, t=None
         raise InputError(f"gyr and acc must have the same number of samples, got {g.shape[0]} and {a.shape[0]}")
     if g.shape[0] == 0:
         raise InputError("no samples: gyr and acc are empty")
-    return g, a, sample_periods(g.shape[0], rate=rate, dt=dt, t=t)
+    h = sample_periods(g.shape[0], rate=rate, dt=dt, t=t, t_prev=t_prev)
+    return g, a, h
 
 
 def sample_periods(n: int, *, rate: Optional[float] = None,
                    dt: Union[float, ArrayLike, None] = None,
-                   t: Optional[ArrayLike] = None) -> np.ndarray:
+                   t: Optional[ArrayLike] = None, t_prev: Optional[float] = None) -> np.ndarray:
     """Per-sample periods (s) from exactly one of ``rate`` (Hz), ``dt`` (s) or ``t`` (s).
 
     With timestamps, ``dt[i] = t[i] − t[i−1]`` and the first sample gets the median
@@ -207,7 +213,7 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
     tt = np.asarray(t, dtype=np.float64)
     if tt.shape != (n,):
         raise InputError(f"t must have one timestamp per sample ({n}), got shape {tt.shape}")
-    if n < 2:
+    if n < 2 and t_prev is None:
         raise InputError("timestamps need at least 2 samples to give a sample period; use rate or dt")
     if not np.isfinite(tt).all():
         i = int(np.flatnonzero(~np.isfinite(tt))[0])
@@ -216,7 +222,14 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
     if (d <= 0).any():
         i = int(np.flatnonzero(d <= 0)[0]) + 1
         raise InputError(f"timestamps must increase strictly; t[{i}] = {tt[i]!r} follows t[{i - 1}] = {tt[i - 1]!r}")
-    out = np.concatenate(([float(np.median(d))], d))
+    if t_prev is not None:
+        first = float(tt[0] - t_prev)
+        if not first > 0:
+            raise InputError(f"the timestamps must go on after the previous part's last one ({t_prev!r}); "
+                             f"this part starts at {float(tt[0])!r}")
+    else:
+        first = float(np.median(d))
+    out = np.concatenate(([first], d))
     _check_period_range(out, "the timestamps' steps")
     return out
 
@@ -298,8 +311,9 @@ def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
 def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
              dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
              params: Optional[Params] = None, init: Init = "accel", cov: bool = False,
-             smooth: bool = False, progress: Optional[Callable[[int, int], None]] = None) -> Result:
-    """Estimate attitude and gyroscope bias over a whole recording.
+             smooth: bool = False, progress: Optional[Callable[[int, int], None]] = None,
+             state: Optional[FilterState] = None) -> Result:
+    """Estimate attitude and gyroscope bias over a whole recording, or one part of it.
 
     Parameters
     ----------
@@ -326,6 +340,11 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         sample with the scale-error states, 0.6 kB without). Yaw is then integrated from the smoothed bias with the "row" method.
     progress : callable(done, total), optional
         Called after each chunk of samples.
+    state : FilterState, optional
+        Start from this state instead of the beginning: ``res.state`` of the call for the
+        previous part of the recording (or ``DCMIMU.get_state()``). A long log processed in
+        parts this way gives the same result as in one call. With ``t``, the first sample's
+        period is taken from the previous part's last timestamp.
 
     Returns
     -------
@@ -337,7 +356,11 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         When the magnitudes look like deg/s or g.
     """
     params, cfg = _config(params, init)
-    g, a, h = prepare_inputs(gyr, acc, rate=rate, dt=dt, t=t)
+    if state is not None and smooth:
+        raise InputError("smooth=True looks at the whole recording at once; it cannot start from a state")
+    if state is not None and not isinstance(state, FilterState):
+        raise InputError(f"state must be a FilterState (res.state or DCMIMU.get_state()), got {type(state).__name__}")
+    g, a, h = prepare_inputs(gyr, acc, rate=rate, dt=dt, t=t, t_prev=state.t_last if state is not None else None)
     n = g.shape[0]
     for msg in check_units(g, a, params.g0):
         warnings.warn(msg, UnitsWarning, stacklevel=2)
@@ -346,7 +369,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     for msg in check_timing(h, g):
         warnings.warn(msg, TimingWarning, stacklevel=2)
 
-    st = _initial_state(params)
+    st = _initial_state(params) if state is None else _raw_from_state(state, cfg)
     if smooth:
         return _smooth(st, cfg, params, g, a, h, cov, progress)
     out_x = np.empty((n, 6))
@@ -368,6 +391,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         bias=out_x[:, 3:], bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a,
         dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
         gyr_scale=_scale_of(st, cfg),
+        state=_state_from_raw(st, cfg, float(np.asarray(t, dtype=np.float64)[-1]) if t is not None else None),
     )
 
 
@@ -429,6 +453,39 @@ class FilterState:
     P: np.ndarray        #: (n, n) covariance of x
     yaw: float           #: relative yaw, rad
     raw: np.ndarray      #: the full kernel state vector (internal layout)
+    t_last: Optional[float] = None  #: timestamp of the last sample, s (from estimate(t=...))
+
+
+def _state_from_raw(st: np.ndarray, cfg: np.ndarray, t_last: Optional[float] = None) -> FilterState:
+    P = _full_cov(st, cfg)
+    return FilterState(x=st[_k.I_C:_k.I_C + P.shape[0]].copy(), P=P, yaw=float(st[_k.I_YAW]), raw=st.copy(),
+                       t_last=t_last)
+
+
+def _raw_from_state(state: FilterState, cfg: np.ndarray) -> np.ndarray:
+    """The kernel state of ``state``: ``state.raw`` with ``state.x`` and ``state.P`` written over
+    what it holds for them (6 states, or 9 with the scale errors)."""
+    if not isinstance(state, FilterState):
+        raise InputError(f"state must be a FilterState (res.state or DCMIMU.get_state()), got {type(state).__name__}")
+    raw = np.array(state.raw, dtype=np.float64)
+    if raw.shape != (_k.ST_LEN,):
+        raise InputError(f"state.raw must have {_k.ST_LEN} entries, got shape {raw.shape}")
+    x = np.asarray(state.x, dtype=np.float64)
+    P = np.asarray(state.P, dtype=np.float64)
+    n = x.shape[0] if x.ndim == 1 else 0
+    if n not in (6, 9) or P.shape != (n, n):
+        raise InputError(f"state.x must have 6 or 9 entries and state.P be square to match; "
+                         f"got shapes {x.shape} and {P.shape}")
+    if n == 9 and cfg[_k.C_SCALE_P0] <= 0.0:
+        raise InputError("a 9-state state (with scale errors) needs Params.gyr_scale_std > 0")
+    if n == 6 and cfg[_k.C_SCALE_P0] > 0.0 and raw[_k.I_NSTEP] > 0:
+        raise InputError("a 6-state state cannot continue a filter with scale-error states (Params.gyr_scale_std > 0)")
+    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        raise InputError("state.x and state.P must be finite")
+    raw[_k.I_C:_k.I_C + n] = x
+    raw[_k.I_NINE] = 1.0 if n == 9 else 0.0
+    raw[_k.I_P:_k.I_P + n * (n + 1) // 2] = P[np.triu_indices(n)]
+    return raw
 
 
 _ndarray = np.ndarray
@@ -575,26 +632,9 @@ class DCMIMU:
 
     def get_state(self) -> FilterState:
         """A copy of the filter state."""
-        st = self._st.copy()
-        P = _full_cov(st, self._cfg)
-        return FilterState(x=st[_k.I_C:_k.I_C + P.shape[0]].copy(), P=P,
-                           yaw=float(st[_k.I_YAW]), raw=st)
+        return _state_from_raw(self._st, self._cfg)
 
     def set_state(self, state: FilterState) -> None:
-        """Restore a state from :meth:`get_state`; ``state.x`` and ``state.P`` are written over
-        what ``state.raw`` holds for them (6 states, or 9 with the scale errors)."""
-        raw = np.array(state.raw, dtype=np.float64)
-        if raw.shape != (_k.ST_LEN,):
-            raise InputError(f"state.raw must have {_k.ST_LEN} entries, got shape {raw.shape}")
-        x = np.asarray(state.x, dtype=np.float64)
-        P = np.asarray(state.P, dtype=np.float64)
-        n = x.shape[0] if x.ndim == 1 else 0
-        if n not in (6, 9) or P.shape != (n, n):
-            raise InputError(f"state.x must have 6 or 9 entries and state.P be square to match; "
-                             f"got shapes {x.shape} and {P.shape}")
-        if n == 9 and self._cfg[_k.C_SCALE_P0] <= 0.0:
-            raise InputError("a 9-state state (with scale errors) needs Params.gyr_scale_std > 0")
-        raw[_k.I_C:_k.I_C + n] = x
-        raw[_k.I_NINE] = 1.0 if n == 9 else 0.0
-        raw[_k.I_P:_k.I_P + n * (n + 1) // 2] = P[np.triu_indices(n)]
-        self._st[:] = raw
+        """Restore a state from :meth:`get_state` or ``Result.state``; ``state.x`` and
+        ``state.P`` are written over what ``state.raw`` holds for them."""
+        self._st[:] = _raw_from_state(state, self._cfg)
