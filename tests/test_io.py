@@ -116,3 +116,42 @@ def test_units_in_the_header_and_lenient_rows(tmp_path):
     simulate(2, 50.0).write_hdf5(h5)
     with pytest.raises(InputError, match="--columns apply to CSV files only"):
         read(h5, columns=["a"] * 6)
+
+
+def test_a_large_csv_streams_in_chunks_to_the_same_numbers(tmp_path, monkeypatch):
+    """Above the size threshold a CSV is read, estimated and written in chunks (bounded memory);
+    the rows equal the in-memory run's to the printed precision (float32 text), the summary too."""
+    pytest.importorskip("pyarrow")
+    import csv as _csv
+
+    from dcmimu import batch as bt
+    from dcmimu.simulate import simulate
+
+    s = simulate(20, 200.0, seed=7)  # even sampling: the first period (a median) is the same both ways
+    p = tmp_path / "big.csv"
+    from dcmimu.io import write_recording_csv
+
+    write_recording_csv(p, s.t, s.gyr, s.acc)
+    whole = bt.process_file(p, tmp_path / "whole.csv")
+    monkeypatch.setattr(bt, "STREAM_BYTES", 0)
+    from dcmimu.io import stream
+
+    calls = []
+    real = stream.csv_chunks
+
+    def small_chunks(*a, **kw):
+        kw["chunk_rows"] = 700  # several chunks, one boundary inside a row block
+        for ch in real(*a, **kw):
+            calls.append(len(ch["gyr"]))
+            yield ch
+
+    monkeypatch.setattr(stream, "csv_chunks", small_chunks)
+    part = bt.process_file(p, tmp_path / "part.csv")
+    assert part.result is None and len(calls) > 3 and sum(calls) == len(s.t)
+    assert part.summary["samples"] == whole.summary["samples"] == len(s.t)
+    a = list(_csv.DictReader(open(tmp_path / "whole.csv")))
+    b = list(_csv.DictReader(open(tmp_path / "part.csv")))
+    assert list(a[0]) == list(b[0]) and len(a) == len(b)
+    for ra, rb in zip(a[::97], b[::97]):
+        for k in ra:
+            assert abs(float(ra[k]) - float(rb[k])) <= 1e-6 * max(1.0, abs(float(ra[k]))), k  # float32 text

@@ -20,12 +20,17 @@ import pathlib
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import TYPE_CHECKING, Callable, Optional, Sequence
 
 import numpy as np
 
 from dcmimu.errors import DcmimuWarning, InputError
 from dcmimu.params import Params
+
+if TYPE_CHECKING:
+    from dcmimu.experiments.metrics import Errors
+    from dcmimu.filter import Result
+    from dcmimu.io.readers import Recording
 
 
 @dataclass(frozen=True)
@@ -56,16 +61,44 @@ class Options:
 
 @dataclass
 class FileRun:
-    """What :func:`process_file` produced for one file."""
+    """What :func:`process_file` produced for one file.
 
-    result: object
-    recording: object
+    ``result`` and ``recording`` are None when a large CSV was streamed in chunks (only the
+    output file holds the rows); ``summary`` is always there: samples, duration_s, rate_hz,
+    jitter, gyr_skipped, acc_missing, restarted, gyr_scale.
+    """
+
+    result: Optional["Result"]
+    recording: Optional["Recording"]
     warnings: list
-    errors: Optional[object]  # Errors against the reference, if the file has one
+    errors: Optional["Errors"]  # against the reference, if the file has one
+    summary: dict = field(default_factory=dict)
+
+
+#: CSV inputs larger than this are streamed in chunks (bounded memory) when pyarrow is
+#: installed, the output is a CSV file and neither the smoother nor a calibration is asked for.
+STREAM_BYTES = int(os.environ.get("DCMIMU_STREAM_BYTES", 256 * 2**20))
+
+
+def _summary(res, rec) -> dict:
+    dt = np.asarray(res.dt)
+    med = float(np.median(dt))
+    return dict(samples=len(res), duration_s=float(rec.duration()), rate_hz=1.0 / med, jitter=float(np.std(dt) / med),
+                gyr_skipped=int(len(res.skipped)), acc_missing=int(len(res.predict_only)),
+                restarted=int(len(res.restarted)), gyr_scale=res.gyr_scale)
+
+
+def _streams(path, output, options: "Options", allow: bool) -> bool:
+    from dcmimu.io import stream
+
+    p = pathlib.Path(path)
+    return (allow and output is not None and not str(output).lower().endswith(".parquet") and not options.smooth
+            and not options.calibration and p.is_file() and p.suffix.lower() in (".csv", ".txt", "")
+            and p.stat().st_size > STREAM_BYTES and stream.available())
 
 
 def process_file(path, output: Optional[str], options: Options = Options(),
-                 progress: Optional[Callable[[int, int], None]] = None) -> FileRun:
+                 progress: Optional[Callable[[int, int], None]] = None, allow_stream: bool = True) -> FileRun:
     """Read, calibrate, estimate and (if ``output``) write one recording.
 
     ``output`` ending in ``.parquet`` writes Parquet, anything else CSV. Library warnings
@@ -74,6 +107,19 @@ def process_file(path, output: Optional[str], options: Options = Options(),
     from dcmimu.filter import estimate
     from dcmimu.io import read, write_csv, write_parquet
 
+    if _streams(path, output, options, allow_stream):
+        from dcmimu.io import stream
+
+        try:
+            params = Params.from_dict(dict(options.params))
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"parameters: {exc}") from None
+        read_kw = dict(columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
+                       acc_unit=options.acc_unit, time_unit=options.time_unit, delimiter=options.delimiter,
+                       skip_rows=options.skip_rows)
+        summ = stream.run_csv(path, output, params=params, init=options.init, rate=options.rate, frame=options.frame,
+                              quat_order=options.quat_order, read_kw=read_kw, progress=progress)
+        return FileRun(None, None, summ.pop("warnings"), None, summ)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DcmimuWarning)
         rec = read(path, columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
@@ -114,7 +160,7 @@ def process_file(path, output: Optional[str], options: Options = Options(),
             else:
                 write_csv(tmp, res, **kw)
             os.replace(tmp, output)  # never leave a half-written output behind
-    return FileRun(res, rec, [str(w.message) for w in caught], err)
+    return FileRun(res, rec, [str(w.message) for w in caught], err, _summary(res, rec))
 
 
 # ------------------------------------------------------------------------------------ many files
@@ -189,12 +235,10 @@ def _job(src: str, out: str, options: Options, digest: str) -> dict:
     try:
         st = os.stat(src)  # before processing: an input that changes meanwhile is redone next time
         fr = process_file(src, out, options)
-        rec, res = fr.recording, fr.result
-        dt = np.asarray(res.dt)
-        med = float(np.median(dt))
-        row.update(samples=len(res), duration_s=round(float(rec.duration()), 6), rate_hz=round(1.0 / med, 6),
-                   jitter=round(float(np.std(dt) / med), 6), gyr_skipped=int(len(res.skipped)),
-                   acc_missing=int(len(res.predict_only)), warnings="; ".join(fr.warnings))
+        sm = fr.summary
+        row.update(samples=sm["samples"], duration_s=round(sm["duration_s"], 6), rate_hz=round(sm["rate_hz"], 6),
+                   jitter=round(sm["jitter"], 6), gyr_skipped=sm["gyr_skipped"], acc_missing=sm["acc_missing"],
+                   warnings="; ".join(fr.warnings))
         if fr.errors is not None:
             row.update(inclination_deg=round(fr.errors.inclination, 6), heading_deg=round(fr.errors.heading, 6))
         pathlib.Path(out + ".json").write_text(json.dumps(dict(digest=digest, input_mtime_ns=st.st_mtime_ns,

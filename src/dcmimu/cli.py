@@ -181,9 +181,9 @@ def _lazy_progress(desc: str):
 
     state = {}
 
-    def cb(done: int, n: int) -> None:
+    def cb(done: int, n) -> None:  # n is None when the total is not known (a CSV streamed in chunks)
         if "bar" not in state:
-            if n <= CHUNK:
+            if n is not None and n <= CHUNK:
                 state["bar"] = None
             else:
                 from tqdm import tqdm
@@ -255,26 +255,27 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
                         smooth, frame, quat_order, delimiter, skip_rows)
         cb, close = _lazy_progress("filtering")
         try:
-            fr = process_file(input, None if output == "-" else output, opts, progress=cb)
+            fr = process_file(input, None if output == "-" else output, opts, progress=cb, allow_stream=not plot)
         finally:
             close()
         for w in fr.warnings:
             click.echo(f"warning: {w}", err=True)
-        res, rec = fr.result, fr.recording
-        t = rec.t
-        n_skip, n_pred = len(res.skipped), len(res.predict_only)
-        click.echo(f"{len(res)} samples, {rec.duration():.1f} s"
+        res, rec, sm = fr.result, fr.recording, fr.summary
+        n_skip, n_pred, n_rst = sm["gyr_skipped"], sm["acc_missing"], sm.get("restarted", 0)
+        click.echo(f"{sm['samples']} samples, {sm['duration_s']:.1f} s"
                    + (f", {n_skip} gyroscope samples skipped (not finite)" if n_skip else "")
-                   + (f", {n_pred} without accelerometer update" if n_pred else ""), err=True)
+                   + (f", {n_pred} without accelerometer update" if n_pred else "")
+                   + (f", the filter restarted {n_rst} times (non-finite state)" if n_rst else "")
+                   + (" (streamed in chunks)" if res is None else ""), err=True)
         if fr.errors is not None:
             e = fr.errors
             click.echo(f"error vs reference over the movement phase: inclination {e.inclination:.2f} deg, "
                        f"heading {e.heading:.2f} deg (RMSE)", err=True)
-        if res.gyr_scale is not None:
+        if sm.get("gyr_scale") is not None:
             click.echo("gyro scale-factor error estimate [%, + = reads high]: "
-                       + ", ".join(f"{100 * v:+.2f}" for v in res.gyr_scale), err=True)
+                       + ", ".join(f"{100 * v:+.2f}" for v in sm["gyr_scale"]), err=True)
         if output == "-":
-            sys.stdout.write(write_csv(None, res, t=t, t_ns=rec.t_ns if rate is None else None, frame=frame,
+            sys.stdout.write(write_csv(None, res, t=rec.t, t_ns=rec.t_ns if rate is None else None, frame=frame,
                                        quat_order=quat_order))
         elif output:
             click.echo(f"wrote {output}", err=True)
@@ -283,7 +284,7 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
         if plot:
             from dcmimu.experiments.plots import plot_result
 
-            plot_result(res, plot, t=t, ref_quat=rec.ref_quat, title=str(input))
+            plot_result(res, plot, t=rec.t, ref_quat=rec.ref_quat, title=str(input))
             click.echo(f"wrote {plot}", err=True)
 
 

@@ -319,11 +319,14 @@ def _resolve_unit(p, kind: str, given: Optional[str], header: Optional[list], co
     return (given or h or default), (given is None and h is not None)
 
 
-def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_rows=0) -> Recording:
-    try:
-        text = p.read_text(encoding="utf-8-sig", errors="strict")
-    except UnicodeDecodeError:
-        raise InputError(f"{p}: not a text file (expected CSV)") from None
+def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_rows=0, text=None, layout=None):
+    """A CSV file (or, with ``text``, its first lines) as a Recording; with ``layout`` (a dict)
+    also how its columns were understood, for reading the rest in chunks (:mod:`.stream`)."""
+    if text is None:
+        try:
+            text = p.read_text(encoding="utf-8-sig", errors="strict")
+        except UnicodeDecodeError:
+            raise InputError(f"{p}: not a text file (expected CSV)") from None
     raw_lines = text.splitlines()[int(skip_rows):]
     lines = [ln for ln in raw_lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
@@ -442,6 +445,12 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
             ref = ref[keep] if ref is not None else None
             mov = mov[keep] if mov is not None else None
     src = str(p) + (f" (units from its header: {', '.join(from_header)})" if from_header else "")
+    if layout is not None:
+        first_data = next(i for i, ln in enumerate(raw_lines) if ln.strip() and not ln.lstrip().startswith("#")
+                          and (header is None or numeric(next(csv.reader([ln], delimiter=delim,
+                                                                          skipinitialspace=True)))))
+        layout.update(delim=delim, idx=idx, width=width, gs=gs, as_=as_, ts=ts, t_int=t_ns is not None,
+                      lines_before_data=int(skip_rows) + first_data, source=src)
     return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns)
 
 

@@ -1,0 +1,162 @@
+"""Large CSV logs in bounded memory: read in chunks, estimate part by part, write as it goes.
+
+:func:`csv_chunks` understands the file from its first lines (the same column names, units in
+the header and options as :func:`dcmimu.io.read`), then parses the rest with pyarrow's
+streaming CSV reader (extra ``dcmimu[parquet]``) in chunks of ``chunk_rows`` samples.
+:func:`run_csv` feeds them through :func:`dcmimu.estimate` with ``state=`` (so the result is
+the same as in one call) and appends each part's rows to the output.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import pathlib
+import warnings
+from typing import Iterator, Optional
+
+import numpy as np
+
+from dcmimu.errors import DcmimuWarning, InputError
+
+HEAD_LINES = 2000
+
+
+def available() -> bool:
+    try:
+        import pyarrow.csv  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def csv_chunks(path, *, chunk_rows: int = 200_000, columns=None, gyr_unit=None, acc_unit=None, time_unit=None,
+               delimiter=None, skip_rows: int = 0, layout: Optional[dict] = None) -> Iterator[dict]:
+    """Chunks of a CSV recording: dicts with gyr, acc (SI, (n, 3)), t (s) or None, t_ns or None."""
+    import pyarrow as pa
+    import pyarrow.csv as pc
+
+    from dcmimu.io.readers import _read_csv
+
+    p = pathlib.Path(path)
+    with open(p, encoding="utf-8-sig", errors="replace") as fh:
+        head = "".join(itertools.islice(fh, HEAD_LINES + int(skip_rows)))
+    lay = {} if layout is None else layout
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DcmimuWarning)  # the head's last line may be cut; the full read says
+        _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
+                  text="\n".join(head.splitlines()[:-1]) or head, layout=lay)
+    idx, width = lay["idx"], lay["width"]
+    names = [f"c{i}" for i in range(width)]
+    want = {r: idx[r] for r in ("t", "gx", "gy", "gz", "ax", "ay", "az") if r in idx}
+    types = {names[j]: pa.float64() for j in want.values()}
+    if "t" in want and lay["t_int"]:
+        types[names[want["t"]]] = pa.int64()
+    reader = pc.open_csv(p, read_options=pc.ReadOptions(skip_rows=lay["lines_before_data"], column_names=names,
+                                                         block_size=1 << 23),
+                         parse_options=pc.ParseOptions(delimiter=lay["delim"]),
+                         convert_options=pc.ConvertOptions(column_types=types, include_columns=[names[j] for j in
+                                                                                                sorted(set(want.values()))]))
+    pending = None  # rows read but not yet handed out
+    try:
+        for batch in reader:
+            tab = pa.Table.from_batches([batch])
+            pending = tab if pending is None else pa.concat_tables([pending, tab])
+            while pending.num_rows >= chunk_rows:
+                yield _chunk(pending.slice(0, chunk_rows), want, names, lay)
+                pending = pending.slice(chunk_rows)
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise InputError(f"{p}: unreadable row in the data ({exc})") from None
+    if pending is not None and pending.num_rows:
+        yield _chunk(pending, want, names, lay)
+
+
+def _chunk(tab, want, names, lay) -> dict:
+
+    def col(role):
+        return tab.column(names[want[role]]).to_numpy(zero_copy_only=False)
+
+    gyr = np.column_stack([col(r) for r in ("gx", "gy", "gz")]).astype(float) * lay["gs"]
+    acc = np.column_stack([col(r) for r in ("ax", "ay", "az")]).astype(float) * lay["as_"]
+    t = t_ns = None
+    if "t" in want:
+        raw = col("t")
+        if lay["t_int"]:
+            t_ns = raw.astype(np.int64) * np.int64(round(lay["ts"] * 1e9))
+            t = t_ns * 1e-9
+        else:
+            t = raw.astype(float) * lay["ts"]
+    return dict(gyr=gyr, acc=acc, t=t, t_ns=t_ns)
+
+
+def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_order="wxyz", chunk_rows=200_000,
+            read_kw: Optional[dict] = None, progress=None) -> dict:
+    """:func:`dcmimu.estimate` over a CSV in chunks, the rows appended to ``output`` (CSV).
+    Returns a summary: samples, duration_s, dt statistics, skipped/predict-only/restarted
+    counts, the final gyro scale and the warnings (each said once)."""
+    import pyarrow as pa
+    import pyarrow.csv as pc
+
+    from dcmimu.filter import estimate
+    from dcmimu.io.writers import result_columns
+
+    state = None
+    writer = None
+    n = 0
+    t_first = t_last = None
+    sum_dt = sum_dt2 = 0.0
+    dts = []
+    counts = dict(skipped=0, predict_only=0, restarted=0)
+    said: list[str] = []
+    layout: dict = {}
+    tmp = f"{output}.part"
+    try:
+        for ch in csv_chunks(path, chunk_rows=chunk_rows, layout=layout, **(read_kw or {})):
+            timing = {"rate": rate} if rate is not None else ({"t": ch["t"]} if ch["t"] is not None else None)
+            if timing is None:
+                raise InputError(f"{path}: no time column found; give the sampling rate (CLI: --rate HZ)")
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", DcmimuWarning)
+                res = estimate(ch["gyr"], ch["acc"], params=params, init=init, state=state, **timing)
+            for w in caught:
+                m = str(w.message)
+                if m not in said:
+                    said.append(m)
+            state = res.state
+            k = len(res)
+            t_out = ch["t"] if rate is None else (n + np.arange(k)) / float(rate)
+            cols = result_columns(res, t_out, ch["t_ns"] if rate is None else None, frame, quat_order)
+            # float32 text for the results (up to 9 significant digits, as the in-memory writer's 10 and
+            # far finer than any attitude estimate), float64 for the time; half the formatting time
+            table = pa.table({k: (v.astype(np.float32) if v.dtype == np.float64 and not k.startswith("time")
+                                  else v) for k, v in cols.items()})
+            if writer is None:
+                writer = pc.CSVWriter(tmp, table.schema, write_options=pc.WriteOptions(quoting_style="none"))
+            writer.write_table(table)
+            d = res.dt
+            sum_dt += float(d.sum())
+            sum_dt2 += float((d * d).sum())
+            dts.append(float(np.median(d)))
+            counts["skipped"] += len(res.skipped)
+            counts["predict_only"] += len(res.predict_only)
+            counts["restarted"] += len(res.restarted)
+            t_first = float(t_out[0]) if t_first is None else t_first
+            t_last = float(t_out[-1])
+            n += k
+            if progress is not None:
+                progress(n, None)
+    finally:
+        if writer is not None:
+            writer.close()
+    if n == 0:
+        raise InputError(f"{path}: no samples")
+    import os
+
+    os.replace(tmp, output)
+    mean = sum_dt / n
+    std = math.sqrt(max(sum_dt2 / n - mean * mean, 0.0))
+    med = float(np.median(dts))
+    return dict(samples=n, duration_s=t_last - t_first, rate_hz=1.0 / med, jitter=std / med,
+                gyr_skipped=counts["skipped"], acc_missing=counts["predict_only"], restarted=counts["restarted"],
+                gyr_scale=None if state is None or params.gyr_scale_std == 0 else state.x[6:9].copy(),
+                warnings=said)
