@@ -9,7 +9,7 @@ from click.testing import CliRunner
 import dcmimu
 from dcmimu.simulate import simulate
 from dcmimu.cli import main
-from dcmimu.errors import InputError
+from dcmimu.errors import DcmimuWarning, InputError
 from dcmimu.io import read, to_dataframe, write_csv
 from dcmimu.orientation import FRAMES, quat_from_euler, to_frame
 from tests.ulog_writer import SENSOR_COMBINED, VEHICLE_IMU, write_ulog
@@ -65,8 +65,9 @@ def test_malformed_ulogs_name_the_file_and_the_problem(tmp_path, ulog_file):
     data = p.read_bytes()
     cut = tmp_path / "cut.ulg"
     cut.write_bytes(data[: len(data) // 2 + 3])
-    with pytest.raises(InputError, match=r"cut\.ulg.*(corrupt|truncated)"):
-        read(cut)
+    with pytest.warns(DcmimuWarning, match=r"cut\.ulg: the ULog file is truncated"):
+        half = read(cut)  # a crash log: the part before the cut is kept
+    assert 0.4 * N < len(half) < 0.6 * N and np.allclose(half.gyr, g[: len(half)], atol=1e-6)
     other = tmp_path / "other.ulg"
     write_ulog(other, {"battery_status": ([("uint64_t", "timestamp"), ("float", "voltage_v")],
                                           [(k * 1000, 12.0) for k in range(10)])})
@@ -74,6 +75,9 @@ def test_malformed_ulogs_name_the_file_and_the_problem(tmp_path, ulog_file):
         read(other)
     with pytest.raises(InputError, match="no topic 'vehicle_imu'"):
         read(p, topic="vehicle_imu")
+    with pytest.raises(InputError, match="has instance\\(s\\) 0, not 1"):
+        read(p, topic="sensor_combined:1")
+    assert len(read(p, topic="sensor_combined:0")) == N
     nofield = tmp_path / "nofield.ulg"
     write_ulog(nofield, {"sensor_combined": ([("uint64_t", "timestamp"), ("float[3]", "gyro_rad")],
                                              [(k * 1000, 0.0, 0.0, 0.0) for k in range(10)])})

@@ -237,7 +237,7 @@ def main(ctx: click.Context) -> None:
               help="Apply this calibration (from `dcmimu calibrate`) first; uses the temperature column.")
 @click.option("--smooth", is_flag=True, help="Offline: Rauch-Tung-Striebel smoother over the whole recording "
               "(each estimate uses past and future samples).")
-@click.option("--topic", help="ULog message (default sensor_combined, else vehicle_imu) or ROS topic "
+@click.option("--topic", help="ULog message, optionally with its instance (vehicle_imu:1; default sensor_combined, else vehicle_imu) or ROS topic "
               "(default: the only sensor_msgs/Imu topic).")
 @click.option("--frame", type=click.Choice(["enu", "nwu", "ned"]), default="enu", show_default=True,
               help="Output frame (docs/conventions.md): enu (z up, FLU body), nwu, or ned (z down, FRD body).")

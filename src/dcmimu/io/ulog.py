@@ -56,24 +56,42 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
         from pyulog import ULog
     except ImportError:
         raise InputError("reading PX4 ULog files needs pyulog: pip install 'dcmimu[ulog]'") from None
+    instance = None
+    if topic is not None and ":" in topic:  # "vehicle_imu:1": the second instance of a topic
+        topic, _, inst = topic.partition(":")
+        try:
+            instance = int(inst)
+        except ValueError:
+            raise InputError(f"--topic {topic}:{inst}: the instance after ':' must be a number (0, 1, ...)") from None
     try:
         ul = ULog(str(p), message_name_filter_list=([topic] if topic else list(TOPICS)) + [REFERENCE])
     except Exception as exc:  # pyulog raises its own exception types for bad headers, flags, formats
         raise InputError(f"{p}: not a readable ULog file ({exc})") from None
     if getattr(ul, "file_corruption", False) or _truncated(p):
-        raise InputError(f"{p}: the ULog file is corrupt or truncated (pyulog found damaged data); "
-                         "copy the log from the vehicle again")
-    by_name = {}
+        # crash logs are what people analyse: keep what pyulog could read, and say so
+        import warnings
+
+        from dcmimu.errors import DcmimuWarning
+
+        warnings.warn(f"{p}: the ULog file is truncated or has damaged data; using the {'part' if ul.data_list else 'nothing'} "
+                      "pyulog could read (messages after the damage are lost)", DcmimuWarning, stacklevel=3)
+    instances: dict = {}
     for d in ul.data_list:
-        if d.name not in by_name or d.multi_id < by_name[d.name].multi_id:
-            by_name[d.name] = d  # the first instance of each topic
+        instances.setdefault(d.name, {})[d.multi_id] = d
     if topic is None:
-        topic = next((t for t in TOPICS if t in by_name), None)
+        topic = next((t for t in TOPICS if t in instances), None)
         if topic is None:
             raise InputError(f"{p}: no sensor_combined or vehicle_imu data in this ULog (enable them in the "
                              "logger profile), or name the topic with --topic")
-    elif topic not in by_name:
+    elif topic not in instances:
         raise InputError(f"{p}: no topic {topic!r} in this ULog")
+    have = sorted(instances[topic])
+    if instance is None:
+        instance = have[0]  # the first instance of the topic
+    elif instance not in instances[topic]:
+        raise InputError(f"{p}: topic {topic} has instance(s) {', '.join(map(str, have))}, not {instance}")
+    by_name = {name: inst[min(inst)] for name, inst in instances.items()}
+    by_name[topic] = instances[topic][instance]
     data = by_name[topic].data
     n = len(next(iter(data.values()))) if data else 0
     if n < 2:
@@ -100,7 +118,7 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
     t_ns = ts * 1000
     ref = _reference(by_name.get(REFERENCE), ts) if topic != REFERENCE else None
     return Recording(gyr * FRD_TO_FLU, acc * FRD_TO_FLU, ts * 1e-6, None, None, ref, None,
-                     f"{p} ({topic}; PX4 FRD axes converted to FLU: y and z negated)", t_ns)
+                     f"{p} ({topic}:{instance}; PX4 FRD axes converted to FLU: y and z negated)", t_ns)
 
 
 def _reference(att, ts_us: np.ndarray) -> Optional[np.ndarray]:
