@@ -75,38 +75,18 @@ def dcmimu_estimator(params: Params, smooth: bool = False) -> Estimator:
 
 
 def _vqf(online: bool, bias_clip_deg_s: Optional[float] = None) -> Optional[Estimator]:
-    try:
-        import vqf
-    except ImportError:
+    from dcmimu.experiments.recordings import _installed, vqf_run
+
+    if not _installed("vqf"):
         return None
     kw = {} if bias_clip_deg_s is None else {"biasClip": float(bias_clip_deg_s)}
-
-    def run(gyr, acc, rate):
-        g = np.ascontiguousarray(gyr, dtype=np.float64)
-        a = np.ascontiguousarray(acc, dtype=np.float64)
-        if online:
-            return vqf.VQF(1.0 / rate, **kw).updateBatch(g, a)["quat6D"]
-        return vqf.offlineVQF(g, a, None, 1.0 / rate, kw or None)["quat6D"]
-    return run
+    return lambda gyr, acc, rate: vqf_run(gyr, acc, rate, offline=not online, params=kw)["quat6D"]
 
 
 def _imufusion() -> Optional[Estimator]:
-    try:
-        import imufusion
-    except ImportError:
-        return None
+    from dcmimu.experiments.recordings import _installed, imufusion_run
 
-    def run(gyr, acc, rate):
-        ahrs = imufusion.Ahrs()
-        ahrs.set_sample_period(1.0 / rate)
-        q = np.empty((gyr.shape[0], 4))
-        gd = np.ascontiguousarray(np.degrees(gyr))
-        ag = np.ascontiguousarray(acc / 9.80665)
-        for k in range(gyr.shape[0]):
-            ahrs.update_no_magnetometer(gd[k], ag[k])
-            q[k] = ahrs.get_quaternion()
-        return q
-    return run
+    return imufusion_run if _installed("imufusion") else None
 
 
 def estimators(names: Optional[Sequence[str]] = None) -> dict[str, Estimator]:
@@ -131,16 +111,9 @@ def estimators(names: Optional[Sequence[str]] = None) -> dict[str, Estimator]:
         "vqf-offline-clip10": lambda: _vqf(False, 10.0),
         "imufusion": lambda: _imufusion(),
     }
-    wanted = list(names) if names else list(table)
-    unknown = [n for n in wanted if n not in table]
-    if unknown:
-        raise InputError(f"unknown estimator(s) {', '.join(unknown)}; choose from {', '.join(table)}")
-    out = {}
-    for n in wanted:
-        est = table[n]()
-        if est is not None:
-            out[n] = est
-    return out
+    from dcmimu.experiments.recordings import pick
+
+    return pick(table, names, list(table))
 
 
 @dataclass

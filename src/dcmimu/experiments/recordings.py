@@ -154,38 +154,52 @@ def dcmimu_estimator(params: Params, smooth: bool = False) -> Estimator:
     return run
 
 
+def vqf_run(gyr: np.ndarray, acc: np.ndarray, rate: float, offline: bool = False, params: Optional[dict] = None) -> dict:
+    """VQF's outputs (``quat6D``, ``bias``, ...) for a recording at a constant rate (Hz)."""
+    import vqf
+
+    g = np.ascontiguousarray(gyr, dtype=np.float64)
+    a = np.ascontiguousarray(acc, dtype=np.float64)
+    if offline:
+        return vqf.offlineVQF(g, a, None, 1.0 / rate, params or None)
+    return vqf.VQF(1.0 / rate, **(params or {})).updateBatch(g, a)
+
+
+def imufusion_run(gyr: np.ndarray, acc: np.ndarray, rate: float) -> np.ndarray:
+    """imufusion's AHRS quaternions (w, x, y, z) for a recording at a constant rate (Hz)."""
+    import imufusion
+
+    ahrs = imufusion.Ahrs()
+    ahrs.set_sample_period(1.0 / rate)
+    q = np.empty((gyr.shape[0], 4))
+    gd = np.ascontiguousarray(np.degrees(gyr))
+    ag = np.ascontiguousarray(acc / 9.80665)
+    for k in range(gd.shape[0]):
+        ahrs.update_no_magnetometer(gd[k], ag[k])
+        q[k] = ahrs.get_quaternion()
+    return q
+
+
+def _installed(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
+
+
 def _vqf(offline: bool) -> Optional[Estimator]:
-    try:
-        import vqf
-    except ImportError:
+    if not _installed("vqf"):
         return None
 
     def run(c: Case) -> Output:
-        g = np.ascontiguousarray(c.gyr, dtype=np.float64)
-        a = np.ascontiguousarray(c.acc, dtype=np.float64)
-        out = (vqf.offlineVQF(g, a, None, 1.0 / c.rate) if offline
-               else vqf.VQF(1.0 / c.rate).updateBatch(g, a))
+        out = vqf_run(c.gyr, c.acc, c.rate, offline)
         return Output(out["quat6D"], out.get("bias"))
     return run
 
 
 def _imufusion() -> Optional[Estimator]:
-    try:
-        import imufusion
-    except ImportError:
+    if not _installed("imufusion"):
         return None
-
-    def run(c: Case) -> Output:
-        ahrs = imufusion.Ahrs()
-        ahrs.set_sample_period(1.0 / c.rate)
-        q = np.empty((c.gyr.shape[0], 4))
-        gd = np.ascontiguousarray(np.degrees(c.gyr))
-        ag = np.ascontiguousarray(c.acc / 9.80665)
-        for k in range(gd.shape[0]):
-            ahrs.update_no_magnetometer(gd[k], ag[k])
-            q[k] = ahrs.get_quaternion()
-        return Output(q)
-    return run
+    return lambda c: Output(imufusion_run(c.gyr, c.acc, c.rate))
 
 
 ESTIMATORS: dict[str, Callable[[], Optional[Estimator]]] = {
@@ -199,19 +213,21 @@ ESTIMATORS: dict[str, Callable[[], Optional[Estimator]]] = {
 DEFAULT_ESTIMATORS = ("dcmimu", "dcmimu-smooth", "dcmimu-paper", "vqf", "imufusion")
 
 
+def pick(table: dict, names: Optional[Sequence[str]], default: Sequence[str]) -> dict:
+    """The estimators ``names`` (or ``default``) built from ``table`` (name -> factory); an
+    unknown name raises, a factory that returns None (peer not installed) is left out."""
+    wanted = list(names) if names else list(default)
+    unknown = [n for n in wanted if n not in table]
+    if unknown:
+        raise InputError(f"unknown estimator(s) {', '.join(unknown)}; choose from {', '.join(table)}")
+    built = {n: table[n]() for n in wanted}
+    return {n: e for n, e in built.items() if e is not None}
+
+
 def estimators(names: Optional[Sequence[str]] = None) -> dict[str, Estimator]:
     """Estimators by name (:data:`ESTIMATORS`); unknown names raise, peers that are not
     installed are left out."""
-    wanted = list(names) if names else list(DEFAULT_ESTIMATORS)
-    unknown = [n for n in wanted if n not in ESTIMATORS]
-    if unknown:
-        raise InputError(f"unknown estimator(s) {', '.join(unknown)}; choose from {', '.join(ESTIMATORS)}")
-    out = {}
-    for n in wanted:
-        e = ESTIMATORS[n]()
-        if e is not None:
-            out[n] = e
-    return out
+    return pick(ESTIMATORS, names, DEFAULT_ESTIMATORS)
 
 
 # ---- measures ---------------------------------------------------------------------------

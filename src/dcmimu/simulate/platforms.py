@@ -33,7 +33,7 @@ import numpy as np
 from dcmimu.errors import InputError
 from dcmimu.orientation import quat_from_euler
 from dcmimu.simulate.sensor import Device, Simulation, measure
-from dcmimu.simulate.trajectories import Truth, _rates_from_quat, _specific_force
+from dcmimu.simulate.trajectories import Truth, truth_from_euler
 
 _D = math.pi / 180.0
 PLATFORMS = ("vehicle", "multirotor", "handheld")
@@ -127,13 +127,16 @@ def _check(rate: float, duration_s: float) -> None:
 
 
 def _finish(t: np.ndarray, euler: np.ndarray, acc_nav: np.ndarray, movement: np.ndarray, g0: float) -> Truth:
-    q = quat_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])
-    for k in range(1, q.shape[0]):  # one sign for the whole path
-        if q[k] @ q[k - 1] < 0:
-            q[k] = -q[k]
-    h = np.concatenate(([t[1] - t[0]], np.diff(t)))
-    w = _rates_from_quat(q, h)
-    return Truth(t, q, w, _specific_force(q, acc_nav, g0), acc_nav, movement, np.full(t.size, 25.0), g0)
+    return truth_from_euler(t, euler, acc_nav, movement, np.full(t.size, 25.0), g0)
+
+
+def _sines(rng, t: np.ndarray, n: int, amp: float, fmin: float, fmax: float) -> np.ndarray:
+    """A sum of n sines at random frequencies in [fmin, fmax] Hz whose amplitudes add up to amp."""
+    fr = rng.uniform(fmin, fmax, n)
+    a = rng.uniform(0.4, 1.0, n)
+    a *= amp / a.sum()
+    p = rng.uniform(0, 2 * np.pi, n)
+    return (a[None] * np.sin(2 * np.pi * fr[None] * t[:, None] + p[None])).sum(1)
 
 
 def ground_vehicle(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0: float = 9.8189) -> Truth:
@@ -187,11 +190,7 @@ def multirotor(rate: float = 200.0, *, duration_s: float = 120.0, seed: int = 0,
     ramp = x * x * (3 - 2 * x)
 
     def sines(n, amp, fmin, fmax):
-        fr = rng.uniform(fmin, fmax, n)
-        a = rng.uniform(0.4, 1.0, n)
-        a *= amp / a.sum()
-        p = rng.uniform(0, 2 * np.pi, n)
-        return (a[None] * np.sin(2 * np.pi * fr[None] * tf[:, None] + p[None])).sum(1)
+        return _sines(rng, tf, n, amp, fmin, fmax)
 
     roll = (1.0 * _D * np.sin(0.3 * tf)) + ramp * sines(4, 35.0 * _D, 0.1, 1.0)
     pitch = (1.0 * _D * np.cos(0.23 * tf)) + ramp * sines(4, 35.0 * _D, 0.1, 1.0)
@@ -227,11 +226,7 @@ def handheld(rate: float = 100.0, *, duration_s: float = 120.0, seed: int = 0, g
     ramp = x * x * (3 - 2 * x)
 
     def sines(n, amp, fmin, fmax):
-        fr = rng.uniform(fmin, fmax, n)
-        a = rng.uniform(0.4, 1.0, n)
-        a *= amp / a.sum()
-        p = rng.uniform(0, 2 * np.pi, n)
-        return (a[None] * np.sin(2 * np.pi * fr[None] * t[:, None] + p[None])).sum(1)
+        return _sines(rng, t, n, amp, fmin, fmax)
 
     roll = ramp * sines(4, 70.0 * _D, 0.02, 0.4)
     pitch = ramp * sines(4, 60.0 * _D, 0.02, 0.4)

@@ -72,15 +72,21 @@ def _min_jerk(x: np.ndarray) -> np.ndarray:
     return x * x * x * (10 - 15 * x + 6 * x * x)
 
 
-def _from_pose(t, euler, pos, movement, temperature, g0) -> Truth:
+def truth_from_euler(t, euler, acc_nav, movement, temperature, g0) -> Truth:
+    """The Truth of a path given by ZYX Euler angles (N, 3; rad) and the navigation-frame
+    acceleration (N, 3; m/s²) at the times t: one quaternion sign along the path, the
+    constant body rate between samples, the specific force in the body frame."""
     q = quat_from_euler(euler[:, 0], euler[:, 1], euler[:, 2])
     for k in range(1, q.shape[0]):  # one sign for the whole path
         if q[k] @ q[k - 1] < 0:
             q[k] = -q[k]
     h = np.concatenate(([t[1] - t[0]], np.diff(t)))
     w = _rates_from_quat(q, h)
-    a = _second_derivative(pos, t)
-    return Truth(t, q, w, _specific_force(q, a, g0), a, movement, temperature, g0)
+    return Truth(t, q, w, _specific_force(q, acc_nav, g0), acc_nav, movement, temperature, g0)
+
+
+def _from_pose(t, euler, pos, movement, temperature, g0) -> Truth:
+    return truth_from_euler(t, euler, _second_derivative(pos, t), movement, temperature, g0)
 
 
 def _timeline(segments: Sequence[tuple[float, bool]], rate: float, jitter: float, rng):
