@@ -142,3 +142,10 @@ def test_subpackages_after_a_plain_import():
     assert dcmimu.simulate.platforms.PLATFORMS
     with pytest.raises(AttributeError):
         dcmimu.nothing_here
+
+
+def test_a_file_of_an_unknown_kind_says_what_is_read(tmp_path):
+    p = tmp_path / "notes.md"
+    p.write_text("# notes\nnothing here\n")
+    res = CliRunner().invoke(main, ["run", str(p)])
+    assert res.exit_code == 2 and "unknown kind of file (.md)" in res.output

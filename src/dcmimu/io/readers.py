@@ -20,6 +20,7 @@ GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACC_UNITS = {"m/s2": 1.0, "g": 9.80665}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
+CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat", "")
 
 _ROLE_PATTERNS = {
     "t": r"(t|time|times|timestamp|timestamps|ts|sec|seconds)(s|ms|us|ns)?",
@@ -153,6 +154,9 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
     if topic is not None and suffix != ".ulg" and not rosbag.is_rosbag(p):
         raise InputError("--topic applies to ULog and ROS bag files only")
     csv_like = not (suffix == ".ulg" or rosbag.is_rosbag(p) or suffix == ".mat" or suffix in HDF5_SUFFIXES)
+    if csv_like and suffix not in CSV_SUFFIXES:
+        raise InputError(f"{p}: unknown kind of file ({suffix}); dcmimu reads CSV/text ({', '.join(CSV_SUFFIXES[:-1])}), "
+                         "HDF5 and MAT (BROAD layout), PX4 ULog (.ulg) and ROS bags (.bag, .db3, .mcap, a bag folder)")
     if not csv_like:
         given = [o for o, v in (("--columns", columns), ("--delimiter", delimiter), ("--skip-rows", skip_rows or None),
                                 ("--time-unit", time_unit)) if v is not None]
