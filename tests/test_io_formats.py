@@ -87,7 +87,7 @@ def test_malformed_ulogs_name_the_file_and_the_problem(tmp_path, ulog_file):
     rows = _sc_rows(g, a)
     rows[100], rows[101] = rows[101], rows[100]
     write_ulog(back, {"sensor_combined": (SENSOR_COMBINED, rows)})
-    with pytest.raises(InputError, match=r"back\.ulg: sensor_combined timestamps do not increase at sample 101"):
+    with pytest.raises(InputError, match=r"back\.ulg: sensor_combined timestamps do not increase at sample 102"):
         read(back)
     bad = tmp_path / "junk.ulg"
     bad.write_bytes(b"not a ulog at all, just text\n" * 10)
@@ -244,7 +244,7 @@ def test_malformed_bags(tmp_path):
         read(cut)
     back = tmp_path / "back_bag2"
     _write_bag(back, 2, {"/imu/data": (g[:50], a[:50])}, swap=[10, 11])
-    with pytest.raises(InputError, match=r"stamps do not increase at message 11"):
+    with pytest.raises(InputError, match=r"stamps do not increase at message 12"):
         read(back)
 
 

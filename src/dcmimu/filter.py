@@ -207,7 +207,7 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
         bad = ~(np.isfinite(d) & (d > 0))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise InputError(f"dt must be finite and > 0; sample {i} has dt = {float(d[i])!r}")
+            raise InputError(f"dt must be finite and > 0; sample {i + 1} (index {i}) has dt = {float(d[i])!r}")
         _check_period_range(d, "dt")
         return np.ascontiguousarray(d)
     tt = np.asarray(t, dtype=np.float64)
@@ -217,11 +217,12 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
         raise InputError("timestamps need at least 2 samples to give a sample period; use rate or dt")
     if not np.isfinite(tt).all():
         i = int(np.flatnonzero(~np.isfinite(tt))[0])
-        raise InputError(f"timestamp {i} is not finite ({tt[i]!r})")
+        raise InputError(f"timestamp {i + 1} (index {i}) is not finite ({float(tt[i])!r})")
     d = np.diff(tt)
     if (d <= 0).any():
         i = int(np.flatnonzero(d <= 0)[0]) + 1
-        raise InputError(f"timestamps must increase strictly; t[{i}] = {tt[i]!r} follows t[{i - 1}] = {tt[i - 1]!r}")
+        raise InputError(f"timestamps must increase strictly; sample {i + 1} (index {i}) has t = {float(tt[i])!r} after "
+                         f"{float(tt[i - 1])!r}")
     if t_prev is not None:
         first = float(tt[0] - t_prev)
         if not first > 0:
@@ -244,7 +245,8 @@ def _check_period_range(d: np.ndarray, what: str) -> None:
     bad = (d < H_MIN) | (d > H_MAX)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise InputError(f"{what} must be between {H_MIN:g} and {H_MAX:g} s; sample {i} has {float(d[i]):.3g} s "
+        raise InputError(f"{what} must be between {H_MIN:g} and {H_MAX:g} s; sample {i + 1} (index {i}) has "
+                         f"{float(d[i]):.3g} s "
                          "(are the timestamps in the unit you said?)")
 
 

@@ -80,7 +80,7 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
     bad = np.flatnonzero(np.diff(t_ns) <= 0)
     if bad.size:
         k = int(bad[0]) + 1
-        raise InputError(f"{p}: IMU header stamps do not increase at message {k} ({t_ns[k - 1]} then {t_ns[k]} ns)")
+        raise InputError(f"{p}: IMU header stamps do not increase at message {k + 1} ({int(t_ns[k - 1])} then {int(t_ns[k])} ns)")
     return Recording(np.asarray(gyr, dtype=float), np.asarray(acc, dtype=float), t_ns * 1e-9, None, None,
                      _reference(np.asarray(ori, dtype=float)), None, f"{p} ({imu[0].topic})", t_ns)
 

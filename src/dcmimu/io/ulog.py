@@ -114,7 +114,7 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
     bad = np.flatnonzero(np.diff(ts) <= 0)
     if bad.size:
         k = int(bad[0]) + 1
-        raise InputError(f"{p}: {topic} timestamps do not increase at sample {k} ({ts[k - 1]} then {ts[k]} us)")
+        raise InputError(f"{p}: {topic} timestamps do not increase at sample {k + 1} ({int(ts[k - 1])} then {int(ts[k])} us)")
     t_ns = ts * 1000
     ref = _reference(by_name.get(REFERENCE), ts) if topic != REFERENCE else None
     return Recording(gyr * FRD_TO_FLU, acc * FRD_TO_FLU, ts * 1e-6, None, None, ref, None,
