@@ -210,15 +210,16 @@ class Params:
         κ = ⟨d·p⟩/⟨|p|²⟩ is 1 when it follows, 0 when it stays put (noise and
         acceleration average out of the product), and the weight w = clip(κ, 0, 1) ·
         D/(D + ``hold_tilt_rate``²), D = ⟨|p|²⟩, also asks that it turns fast enough to be
-        told from acceleration. The fraction taken back is bias_hold · (1 − w), faded by
-        vb/(vb + ``hold_bias_std``²) with vb the mean bias variance (after a rest the bias is
-        known and an invented one stays within its small uncertainty). The covariance is
+        told from acceleration. The fraction taken back is bias_hold · (1 − w); once a rest
+        has measured the bias it is faded by vb/(vb + ``hold_bias_std``²), vb the mean bias
+        variance (the bias is then known, and an invented one stays within its small
+        uncertainty; learning in motion alone does not fade the hold). The covariance is
         updated for the gain actually used (P_xx += f² K_x S K_xᵀ, the Joseph form of it),
         so the filter stays honest about what it has not learnt. 0 = off (paper).
     hold_tilt_rate : float
         Rad/s (default 10 °/s): see ``bias_hold``. 0 = the rate condition off.
     hold_bias_std : float
-        Rad/s (default 0.5 °/s): see ``bias_hold``. 0 = no fade.
+        Rad/s (default 1 °/s): see ``bias_hold``. 0 = no fade.
     follow_s : float
         Seconds (default 10), the averaging time of κ and D: longer than one manoeuvre, so
         that a turn or a tilt does not count as following by itself.
@@ -261,7 +262,7 @@ class Params:
     motion_bias_memory_s: float = 10.0
     bias_hold: float = 1.0
     hold_tilt_rate: float = math.radians(10.0)
-    hold_bias_std: float = math.radians(0.5)
+    hold_bias_std: float = math.radians(1.0)
     follow_s: float = 10.0
 
     def __post_init__(self) -> None:

@@ -615,11 +615,15 @@ def _bias_var(st, nine):
 @njit(**_NB)
 def _hold_fraction(st, cfg, nine):
     """How much of the accelerometer's correction of the bias (and scale) states to take back:
-    HOLD (1 - w) vb / (vb + HOLD_BIAS_STD^2), w from :func:`_follow_weight`, vb the mean bias
-    variance: once the bias is known (after a rest) the hold fades."""
-    vb = _bias_var(st, nine)
+    HOLD (1 - w), w from :func:`_follow_weight`; once a rest has measured the bias, times
+    vb / (vb + HOLD_BIAS_STD^2) with vb the mean bias variance (the hold fades as far as the
+    rest made the bias known; learning in motion alone does not fade it)."""
+    fade = 1.0
     sr = cfg[C_HOLD_BIAS_STD]
-    return cfg[C_HOLD] * (1.0 - _follow_weight(st, cfg)) * (vb / (vb + sr * sr) if sr > 0.0 else 1.0)
+    if sr > 0.0 and st[I_RESTSEEN] != 0.0:  # a rest has measured the bias: what is left uncertain
+        vb = _bias_var(st, nine)
+        fade = vb / (vb + sr * sr)
+    return cfg[C_HOLD] * (1.0 - _follow_weight(st, cfg)) * fade
 
 
 @njit(**_NB)
@@ -688,6 +692,7 @@ def _update_direct(st, cfg, P, K, r, y0, y1, y2):
 @njit(**_NB)
 def _zero_rate_update(st, cfg, nine, h):
     """Stage 9: at rest the low-passed gyroscope measures the bias, H = [0 I (0)]."""
+    st[I_RESTSEEN] = 1.0
     rb = cfg[C_REST_BIAS_R2] / h if cfg[C_DENSITY] != 0.0 else cfg[C_REST_BIAS_R2]
     y0 = st[I_GLP] - st[I_B]
     y1 = st[I_GLP + 1] - st[I_B + 1]

@@ -63,6 +63,7 @@ STATE = (
     ("REST_T", 1, "time still so far, s"),
     ("REST", 1, "1 when the latest step was at rest (zero-rate update applied)"),
     ("RESTDUR", 1, "time at rest since the rest began, s"),
+    ("RESTSEEN", 1, "1 once a zero-rate update has measured the bias (the bias hold fades after it)"),
     # motion-bias memory
     ("BSTART", 3, "the bias when motion last resumed after rest (the rest bias), rad/s"),
     ("BVALID", 1, "1 once BSTART holds a rest bias"),
