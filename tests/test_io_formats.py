@@ -290,3 +290,15 @@ def test_ulog_vehicle_attitude_becomes_the_reference(tmp_path):
     want = quat_from_euler(np.array([r]), np.array([0.0]), np.array([math.pi / 2]))[0]
     got = rec.ref_quat[k_roll]
     assert abs(abs(got @ want) - 1.0) < 1e-9
+
+
+def test_run_takes_a_ros2_bag_folder(tmp_path):
+    """`dcmimu run FOLDER` for a ROS 2 bag, as its help promises (batch already did)."""
+    g, a = _motion()
+    folder = tmp_path / "imu_bag2"
+    _write_bag(folder, 2, {"/imu/data": (g, a)})
+    res = CliRunner().invoke(main, ["run", str(folder), "-o", str(tmp_path / "o.csv")])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "o.csv").read_text().count("\n") == len(g) + 1
+    res = CliRunner().invoke(main, ["run", str(tmp_path)])
+    assert res.exit_code == 2 and "is a directory" in res.output
