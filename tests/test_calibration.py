@@ -153,3 +153,22 @@ def test_calibrate_commands_end_to_end(tmp_path):
     assert res.exit_code == 2 and "at least 6 static poses" in res.output
     res = r.invoke(main, ["calibrate", "gyro", str(tmp_path / "nt.csv"), "-o", str(tmp_path / "x.json")])
     assert res.exit_code == 2 and "--static" in res.output
+
+
+def test_workflows_are_library_functions_the_cli_only_prints(tmp_path):
+    """calibration.workflows turns recordings into a Calibration without the command line, and
+    `dcmimu calibrate accel` writes the same file."""
+    from dcmimu.calibration import workflows
+    from dcmimu.io import read, write_recording_csv
+
+    s = measure(static_poses(100.0, temperature_c=25.0), DEV, seed=1, rate=100.0)
+    p = tmp_path / "poses.csv"
+    write_recording_csv(p, s.t, s.gyr, s.acc, temperature=s.temperature)
+    rep = workflows.accel_six_position([(str(p), read(p))], G0)
+    assert len(rep.poses) == 6 and rep.temperatures
+    assert np.all(np.abs(np.asarray(rep.calibration.acc.gain_offset) - _at(DEV, "acc", "gain", 25.0)) < 1e-3)
+    out = tmp_path / "cal.json"
+    assert CliRunner().invoke(main, ["calibrate", "accel", str(p), "-o", str(out)]).exit_code == 0
+    assert C.load(out).acc == rep.calibration.acc
+    with pytest.raises(InputError, match="no reference orientation"):
+        workflows.gyro([(str(p), read(p))])

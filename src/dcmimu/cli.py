@@ -647,10 +647,6 @@ def calibrate() -> None:
     """Calibrate the accelerometer and gyroscope (the paper's 24-parameter model)."""
 
 
-def _rate_of(rec):
-    return rec.rate if rec.rate is not None else 1.0 / float(np.median(np.diff(rec.t)))
-
-
 def _base(path):
     from dcmimu import calibration
 
@@ -665,30 +661,17 @@ def _base(path):
 def calibrate_accel(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, base, output, g0, min_static) -> None:
     """Six-position accelerometer calibration from static poses in INPUTS."""
     from dcmimu import calibration
+    from dcmimu.calibration import workflows
 
     with _user_errors():
         recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate,
                                         delimiter=delimiter, skip_rows=skip_rows))
-        poses, temps = [], []
-        for name, rec in recs:
-            segs = calibration.static_segments(rec.gyr, rec.acc, _rate_of(rec), min_s=min_static)
-            if not segs:
-                raise InputError(f"{name}: no static stretch of at least {min_static} s found; hold the IMU still")
-            for a, b in segs:
-                poses.append((name, a, b, rec.acc[a:b].mean(0)))
-                if rec.temperature is not None:
-                    temps.append(float(np.mean(rec.temperature[a:b])))
-        means = np.array([p[3] for p in poses])
-        fit = calibration.six_position(means, g0)
-        b0 = _base(base)
-        fitted = dict(b0.fitted_from, accel=dict(method="six-position (Won & Golnaraghi)", files=list(inputs),
-                      poses=len(poses), g0=g0, temperature=float(np.mean(temps)) if temps else None,
-                      residual_rms=float(np.sqrt(np.mean(fit.residuals ** 2)))))
-        cal = calibration.Calibration(b0.gyr, calibration.SensorCalibration.at(fit.bias, fit.gain), fitted)
-        calibration.save(cal, output)
-        click.echo(f"{len(poses)} static poses, {fit.iterations} iterations")
+        rep = workflows.accel_six_position(recs, g0, min_static_s=min_static, base=_base(base))
+        calibration.save(rep.calibration, output)
+        fit, temps = rep.fit, rep.temperatures
+        click.echo(f"{len(rep.poses)} static poses, {fit.iterations} iterations")
         click.echo(f"  {'file':<24}{'pose':>6}{'samples':>9}  {'mean reading [m/s^2]':<28}{'|a|-g0 after':>14}")
-        for (name, a, b, m), r in zip(poses, fit.residuals):
+        for (name, a, b, m), r in zip(rep.poses, fit.residuals):
             i = int(np.argmax(np.abs(m)))
             label = ("+" if m[i] > 0 else "-") + "xyz"[i] + " up"
             click.echo(f"  {pathlib.Path(name).name[:23]:<24}{label:>6}{b - a:>9}  "
@@ -699,7 +682,6 @@ def calibrate_accel(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
             click.echo(f"  at {np.mean(temps):.1f} C (pose temperatures {min(temps):.1f} .. {max(temps):.1f} C)")
         click.echo(f"wrote {output}", err=True)
 
-
 @calibrate.command("gyro", epilog=EXAMPLES_CAL)
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False))
 @_units_options
@@ -709,46 +691,22 @@ def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, 
     import math
 
     from dcmimu import calibration
-    from dcmimu.orientation import body_rates
+    from dcmimu.calibration import workflows
 
     with _user_errors():
         recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate,
                                         delimiter=delimiter, skip_rows=skip_rows))
-        b0 = _base(base)
-        if static:
-            parts = []
-            for name, rec in recs:
-                segs = calibration.static_segments(rec.gyr, rec.acc, _rate_of(rec))
-                if not segs:
-                    raise InputError(f"{name}: no static stretch found; keep the IMU still for a few seconds")
-                parts += [rec.gyr[a:b] for a, b in segs]
-            bias = calibration.gyro_bias_static(np.vstack(parts))
-            sc = calibration.SensorCalibration.at(bias, b0.gyr.gain_offset)
-            info = dict(method="static bias", files=list(inputs), samples=int(sum(len(p) for p in parts)))
-            click.echo("static bias [deg/s]: " + ", ".join(f"{math.degrees(v):+.4f}" for v in bias))
+        rep = workflows.gyro(recs, static=static, base=_base(base))
+        if rep.fit is None:
+            click.echo("static bias [deg/s]: " + ", ".join(f"{math.degrees(v):+.4f}" for v in rep.static_bias))
         else:
-            meas, ref = [], []
-            for name, rec in recs:
-                if rec.ref_quat is None:
-                    raise InputError(f"{name}: no reference orientation (ref_qw..ref_qz columns or opt_quat) to "
-                                     "take the reference rate from; use --static for a bias-only calibration")
-                t = rec.t if rec.t is not None else np.arange(len(rec)) / rec.rate
-                meas.append(rec.gyr[1:])
-                ref.append(body_rates(rec.ref_quat, t)[1:])
-            fit = calibration.gyro_fit(np.vstack(meas), np.vstack(ref))
-            sc = calibration.SensorCalibration.at(fit.bias, fit.gain)
-            info = dict(method="regression against the reference rate", files=list(inputs),
-                        min_reference_rate=calibration.MIN_REFERENCE_RATE, rms_rad_s=fit.rms.tolist())
+            fit = rep.fit
             click.echo(f"  {'axis':<6}{'gain':>10}{'bias [deg/s]':>14}{'rms [deg/s]':>13}{'samples':>9}")
             for i, ax in enumerate("xyz"):
                 click.echo(f"  {ax:<6}{fit.gain[i]:>10.5f}{math.degrees(fit.bias[i]):>+14.4f}"
                            f"{math.degrees(fit.rms[i]):>13.4f}{fit.used[i]:>9}")
-        temps = [float(np.mean(r.temperature)) for _, r in recs if r.temperature is not None]
-        info["temperature"] = float(np.mean(temps)) if temps else None
-        cal = calibration.Calibration(sc, b0.acc, dict(b0.fitted_from, gyro=info))
-        calibration.save(cal, output)
+        calibration.save(rep.calibration, output)
         click.echo(f"wrote {output}", err=True)
-
 
 @calibrate.command("temperature", epilog=EXAMPLES_CAL)
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False))
@@ -757,55 +715,27 @@ def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, 
 @click.option("--g0", type=float, default=9.8189, show_default=True)
 def calibrate_temperature(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, base, output, window, g0) -> None:
     """Temperature dependence: two calibration files (cold, warm) or static warm-up recordings."""
+    import math
+
     from dcmimu import calibration
+    from dcmimu.calibration import workflows
 
     with _user_errors():
         if inputs and all(str(p).lower().endswith(".json") for p in inputs):
-            if len(inputs) != 2:
-                raise InputError("strategy (a) needs exactly two calibration files, made at two temperatures")
-            cals = [calibration.load(p) for p in inputs]
-
-            def temp_of(c, p):
-                for part in ("accel", "gyro"):
-                    t = (c.fitted_from.get(part) or {}).get("temperature")
-                    if t is not None:
-                        return float(t)
-                raise InputError(f"{p}: does not record the temperature it was made at (was the temp column missing?)")
-            (ta, ca), (tb, cb) = sorted(((temp_of(c, p), c) for c, p in zip(cals, inputs)), key=lambda x: x[0])
-            gyr = calibration.two_temperatures(ca.gyr, ta, cb.gyr, tb)
-            acc = calibration.two_temperatures(ca.acc, ta, cb.acc, tb)
-            info = dict(method="two temperatures", files=list(inputs), temperatures=[ta, tb])
+            rep = workflows.temperature_from_two([(p, calibration.load(p)) for p in inputs], base=_base(base))
+            ta, tb = rep.info["temperatures"]
             click.echo(f"line through the calibrations at {ta:.1f} C and {tb:.1f} C")
         else:
             recs = _read_many(inputs, dict(gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate,
-                                        delimiter=delimiter, skip_rows=skip_rows))
-            b0 = _base(base)
-            temps, gyrs, poses = [], [], []
-            for name, rec in recs:
-                if rec.temperature is None:
-                    raise InputError(f"{name}: no temperature column (temp); the warm-up strategy needs the IMU "
-                                     "temperature logged with every sample")
-                T = calibration.smooth_temperature(rec.temperature, window)
-                temps.append(T)
-                gyrs.append(rec.gyr)
-                poses.append((T, rec.acc))
-            gyr = calibration.gyro_from_warmup(np.concatenate(temps), np.vstack(gyrs), gain=b0.gyr)
-            acc = b0.acc
-            note = "accelerometer kept from --base (give six warm-ups, one per pose, to fit it)"
-            if len(poses) >= 6:
-                acc, extra = calibration.accel_from_warmups(poses, g0)
-                note = f"accelerometer from {len(poses)} warm-ups at {extra['t_lo']:.1f} and {extra['t_hi']:.1f} C"
-            info = dict(method="warm-up regression", files=list(inputs), window=window,
-                        temperature_range=[float(min(t.min() for t in temps)), float(max(t.max() for t in temps))])
-            click.echo(f"warm-up over {info['temperature_range'][0]:.1f} .. {info['temperature_range'][1]:.1f} C; {note}")
-        b0 = _base(base)
-        cal = calibration.Calibration(gyr, acc, dict(b0.fitted_from, temperature=info))
-        import math
-        click.echo("  gyro bias slope [deg/s/C]: " + ", ".join(f"{math.degrees(v):+.5f}" for v in gyr.bias_slope))
-        click.echo("  accel bias slope [m/s^2/C]: " + ", ".join(f"{v:+.5f}" for v in acc.bias_slope))
+                                            delimiter=delimiter, skip_rows=skip_rows))
+            rep = workflows.temperature_from_warmups(recs, g0, window=window, base=_base(base))
+            lo, hi = rep.info["temperature_range"]
+            click.echo(f"warm-up over {lo:.1f} .. {hi:.1f} C; {rep.note}")
+        cal = rep.calibration
+        click.echo("  gyro bias slope [deg/s/C]: " + ", ".join(f"{math.degrees(v):+.5f}" for v in cal.gyr.bias_slope))
+        click.echo("  accel bias slope [m/s^2/C]: " + ", ".join(f"{v:+.5f}" for v in cal.acc.bias_slope))
         calibration.save(cal, output)
         click.echo(f"wrote {output}", err=True)
-
 
 EXAMPLES_BATCH = """
 \b
