@@ -147,7 +147,7 @@ def _initial_state(params: Params) -> np.ndarray:
     x0 = np.asarray(params.x0, dtype=np.float64)
     _k.init_state(st, x0[:3].copy(), x0[3:].copy(), params.p_dcm2_init, params.p_bias2_init)
     if params.gyr_scale_std > 0.0:  # the 9-state covariance from the start (valid before any step)
-        _k._init_cov9(st, params.gyr_scale_std ** 2)
+        _k.init_cov9(st, params.gyr_scale_std ** 2)
     return st
 
 

@@ -97,7 +97,7 @@ def _inv3(s00, s01, s02, s11, s12, s22):
 
 
 @njit(**_NB)
-def _set_dcm(st, c1, c2, c3):
+def set_dcm(st, c1, c2, c3):
     """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
     st[I_C] = c1
     st[I_C + 1] = c2
@@ -164,7 +164,7 @@ def init_state(st, c, b, p_dcm2, p_bias2):
     st[I_CY] = 1.0
     st[I_P0C] = p_dcm2
     st[I_P0B] = p_bias2
-    _set_dcm(st, st[I_C], st[I_C + 1], st[I_C + 2])
+    set_dcm(st, st[I_C], st[I_C + 1], st[I_C + 2])
     for i in range(3):
         st[I_ACC + i] = np.nan
 
@@ -194,7 +194,7 @@ def _restart(st, cfg, ax, ay, az, acc_ok):
     c = (ax / na, ay / na, az / na) if acc_ok and na > 0.0 and math.isfinite(na) else (0.0, 0.0, 1.0)
     init_state(st, c, (0.0, 0.0, 0.0), p0c, p0b)
     if cfg[C_SCALE_P0] > 0.0:
-        _init_cov9(st, cfg[C_SCALE_P0])
+        init_cov9(st, cfg[C_SCALE_P0])
     st[I_INIT] = 1.0
     st[I_YAW] = yaw
     st[I_CY] = math.cos(yaw)
@@ -205,7 +205,7 @@ def _restart(st, cfg, ax, ay, az, acc_ok):
 
 
 @njit(**_NB)
-def _init_cov9(st, p_scale2):
+def init_cov9(st, p_scale2):
     """Turn the 6-state triangle in P into the 9-state one; the scale errors uncorrelated,
     variance p_scale2."""
     for i in range(T6):  # the old triangle to scratch first: the new one overwrites it
@@ -223,7 +223,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
     if cfg[C_INIT_ACCEL] != 0.0 and st[I_INIT] == 0.0:
         na = math.sqrt(ax * ax + ay * ay + az * az)
         if math.isfinite(na) and na > 0.0:
-            _set_dcm(st, ax / na, ay / na, az / na)
+            set_dcm(st, ax / na, ay / na, az / na)
             st[I_INIT] = 1.0
             if cfg[C_P_DCM2_ACCEL] > 0.0:  # c is now known to the accuracy of one sample
                 n = n_states(st)
@@ -245,7 +245,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
         st[I_KFOL] = 1.0 - math.exp(-h / cfg[C_FOLLOW_S]) if cfg[C_FOLLOW_S] > 0.0 else 1.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
-        _init_cov9(st, cfg[C_SCALE_P0])
+        init_cov9(st, cfg[C_SCALE_P0])
 
 
 @njit(**_NB)
@@ -765,7 +765,7 @@ def _yaw(st, cfg, gx, gy, gz, h, nine):
         R11 += h * (v2 * R12 - v1 * R13)
         R21 += h * (v2 * R22 - v1 * R23)
     else:
-        R11, R21 = _advance_row(st, st[I_A:I_A + 9], v0, v1, v2, h, cfg[C_EXACT] != 0.0)
+        R11, R21 = advance_row(st, st[I_A:I_A + 9], v0, v1, v2, h, cfg[C_EXACT] != 0.0)
     st[I_YAW] = math.atan2(R21, R11)
     nr = math.sqrt(R11 * R11 + R21 * R21)
     if nr > 0.0:
@@ -842,7 +842,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
 
 
 @njit(**_NB)
-def _advance_row(st, B, v0, v1, v2, h, exact):
+def advance_row(st, B, v0, v1, v2, h, exact):
     """Turn the first row r1 of R (north axis in the sensor frame) over h, re-orthogonalise
     it against the current c; return R11 and R21 = (c x r1)[0]. ``exact``: by the transition
     matrix B (that of the prediction); else first order with the rate v."""

@@ -150,7 +150,7 @@ def yaw_pass(xs, gyr, dt, status, out_euler, out_q):
     n = xs.shape[0]
     st = np.zeros(_k.ST_LEN)
     st[_k.I_CY] = 1.0
-    _k._set_dcm(st, xs[0, 0], xs[0, 1], xs[0, 2])
+    _k.set_dcm(st, xs[0, 0], xs[0, 1], xs[0, 2])
     pend = 0.0
     for k in range(n):
         c0 = xs[k, 0]
@@ -171,7 +171,7 @@ def yaw_pass(xs, gyr, dt, status, out_euler, out_q):
                 v0 *= 1.0 - xs[k, 6]
                 v1 *= 1.0 - xs[k, 7]
                 v2 *= 1.0 - xs[k, 8]
-            R11, R21 = _k._advance_row(st, _k.rotation(v0, v1, v2, h), v0, v1, v2, h, True)
+            R11, R21 = _k.advance_row(st, _k.rotation(v0, v1, v2, h), v0, v1, v2, h, True)
             nr = math.sqrt(R11 * R11 + R21 * R21)
             if nr > 0.0:
                 st[_k.I_CY] = R11 / nr
