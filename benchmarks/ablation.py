@@ -56,6 +56,8 @@ def main() -> None:
         ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0)**2, bias_hold=0.0), 1),
         ("  neither (coupling off, prior 5.7 deg/s)", D.replace(lowpass_bias_coupling=False, p_bias2_init=0.1**2), 1),
         ("  rest gate without the 6 deg/s cap", D.replace(rest_gate_bias_max=0.0), 1),
+        ("  rest gate tolerance 2 deg/s (rest_rate_tol)", D.replace(rest_rate_tol=math.radians(2.0)), 1),
+        ("  scale-error random walk (q_gyr_scale2 1e-6)", D.replace(q_gyr_scale2=1e-6), 1),
         ("  no bias variance added when motion resumes", D.replace(motion_bias_std=0.0), 1),
         ("  no motion-bias memory across rests", D.replace(motion_bias_memory_s=0.0), 1),
         ("  constant R 0.125 (before; r_acc2_still = 0)", D.replace(r_acc2_still=0.0, r_acc2=0.125), 1),

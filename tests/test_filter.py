@@ -788,3 +788,70 @@ def test_a_recording_in_parts_equals_it_in_one_call(params):
         estimate(s.gyr[:10], s.acc[:10], t=s.t[:10], params=params, state=parts[-1].state)
     with pytest.raises(InputError, match="FilterState"):
         estimate(s.gyr[:10], s.acc[:10], rate=200.0, state="yesterday")
+
+
+def test_params_files_round_trip_and_old_layouts_load(tmp_path):
+    """Params.save/load own the file format; a plain object of fields and {"params": {...}}
+    (older files) still load; a newer version or another kind of file is refused."""
+    import json
+
+    p = Params(q_dcm2=2e-5, bias_hold=0.5)
+    f = tmp_path / "p.json"
+    p.save(f, fitted=["q_dcm2"])
+    doc = json.loads(f.read_text())
+    assert doc["format"] == "dcmimu-params" and doc["version"] == 1 and doc["fitted"] == ["q_dcm2"]
+    assert Params.load(f) == p
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"q_dcm2": 2e-5}))
+    assert Params.load(old) == Params(q_dcm2=2e-5)
+    old.write_text(json.dumps({"params": {"r_acc2": 0.1}, "trials": []}))
+    assert Params.load(old) == Params(r_acc2=0.1)
+    for text, msg in (('{"format": "dcmimu-params", "version": 9, "params": {}}', "newer"),
+                      ('{"format": "dcmimu-calibration"}', "not dcmimu parameters"),
+                      ('{"warp": 1}', "unknown parameter"), ("[1, 2]", "object"), ("{", "not valid JSON")):
+        old.write_text(text)
+        with pytest.raises(InputError, match=msg):
+            Params.load(old)
+
+
+def _steady_turn(rate_deg_s, n=4000, rate=100.0, before_s=0.0):
+    """A level sensor turning steadily about z (after ``before_s`` of stillness): the
+    accelerometer never changes, so only the rest gate tells the turn from a bias."""
+    k0 = int(before_s * rate)
+    gyr = np.zeros((n, 3))
+    gyr[k0:, 2] = np.radians(rate_deg_s)
+    acc = np.tile([0.0, 0.0, 9.8189], (n, 1))
+    return gyr, acc, rate
+
+
+def test_rest_gate_bias_max_keeps_a_cold_start_from_taking_a_turn_for_a_bias():
+    """With a wide prior (20 deg/s) the gate alone would accept a steady 30 deg/s as a bias
+    (4 sigma = 80 deg/s); capping the sigma at 6 deg/s (24 deg/s) keeps it a turn."""
+    gyr, acc, rate = _steady_turn(30.0)
+    wide = Params(p_bias2_init=np.radians(20.0) ** 2)
+    capped = estimate(gyr, acc, rate=rate, params=wide)
+    uncapped = estimate(gyr, acc, rate=rate, params=wide.replace(rest_gate_bias_max=0.0))
+    assert np.degrees(abs(capped.bias[-1, 2])) < 3.0
+    assert np.degrees(abs(uncapped.bias[-1, 2])) > 25.0
+
+
+def test_rest_rate_tol_is_the_rate_the_gate_forgives_once_the_bias_is_known():
+    """After 20 s still (the bias known to a small sigma), a steady 3 deg/s turn is a turn with
+    the 0.5 deg/s tolerance (gate 4 x 0.5 = 2 deg/s), but taken for a bias with 2 deg/s."""
+    gyr, acc, rate = _steady_turn(3.0, n=6000, before_s=20.0)
+    tight = estimate(gyr, acc, rate=rate)
+    loose = estimate(gyr, acc, rate=rate, params=Params(rest_rate_tol=np.radians(2.0)))
+    assert np.degrees(abs(tight.bias[-1, 2])) < 0.5
+    assert np.degrees(abs(loose.bias[-1, 2])) > 2.5
+
+
+def test_q_gyr_scale2_lets_the_scale_errors_wander():
+    """Still, nothing informs the scale errors: their variance stays at the prior without a
+    random walk and grows by q_gyr_scale2 per second with one."""
+    gyr, acc, rate = _steady_turn(0.0, n=3000)
+    fixed = estimate(gyr, acc, rate=rate, cov=True)
+    walk = estimate(gyr, acc, rate=rate, cov=True, params=Params(q_gyr_scale2=1e-6))
+    v0 = Params().gyr_scale_std ** 2
+    assert np.allclose(np.diagonal(fixed.cov[-1])[6:], v0, rtol=1e-6)
+    grown = np.diagonal(walk.cov[-1])[6:] - v0
+    assert np.allclose(grown, 1e-6 * 30.0, rtol=0.05)

@@ -114,7 +114,7 @@ def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, par
 
     if paper and params_file:
         raise InputError("give either --paper or --params, not both")
-    params = Params.paper() if paper else _load_params(params_file) if params_file else Params()
+    params = Params.paper() if paper else Params.load(params_file) if params_file else Params()
     if g0 is not None:
         try:
             params = params.replace(g0=g0)
@@ -128,27 +128,6 @@ def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, par
     return Options(columns=cols, gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate, topic=topic,
                    params=params.to_dict(), init=init, calibration=cal_file, smooth=smooth, frame=frame,
                    quat_order=quat_order, delimiter=delimiter, skip_rows=skip_rows)
-
-
-def _load_params(path: str):
-    """Params from a JSON file: either the fields themselves or {"params": {...}}."""
-    import json
-
-    from dcmimu.params import Params
-
-    try:
-        d = json.loads(open(path, encoding="utf-8").read())
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from None
-    d = d.get("params", d) if isinstance(d, dict) else d
-    if not isinstance(d, dict):
-        raise InputError(f"{path}: expected a JSON object of parameters")
-    try:
-        return Params.from_dict(d)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{path}: {exc}") from None
 
 
 def _dask_client(address: str):
@@ -838,7 +817,6 @@ Objective: mean inclination RMSE + heading weight x mean heading RMSE (deg).
 def tune(directory, fit_names, folds, heading_weight, max_evals, start, trials, out, random_starts,
          dask_address) -> None:
     """Fit filter parameters to the recordings with a reference in DIRECTORY (BROAD HDF5)."""
-    import json
 
     from dcmimu.experiments import benchmark as bm
     from dcmimu.experiments import tune as tn
@@ -874,11 +852,10 @@ def tune(directory, fit_names, folds, heading_weight, max_evals, start, trials, 
             click.echo(f"cross-validated (held-out) mean RMSE: inclination {res.cv_inclination:.3f} deg, "
                        f"heading {res.cv_heading:.2f} deg")
         if out:
-            doc = dict(params=res.params.to_dict(), fitted=list(names), trials=[t.name for t in tr],
-                       in_sample=dict(inclination=res.inclination, heading=res.heading),
-                       cross_validated=dict(inclination=res.cv_inclination, heading=res.cv_heading) if res.folds else None)
-            with open(out, "w", encoding="utf-8") as fh:
-                json.dump(doc, fh, indent=1)
+            res.params.save(out, fitted=list(names), trials=[t.name for t in tr],
+                            in_sample=dict(inclination=res.inclination, heading=res.heading),
+                            cross_validated=dict(inclination=res.cv_inclination, heading=res.cv_heading)
+                            if res.folds else None)
             click.echo(f"wrote {out}  (use: dcmimu run LOG --params {out})", err=True)
 
 

@@ -36,6 +36,10 @@ RANGES = {
 }
 
 
+FILE_FORMAT = "dcmimu-params"
+FILE_VERSION = 1
+
+
 @dataclass(frozen=True)
 class Params:
     """Parameters of the DCM-IMU extended Kalman filter.
@@ -140,7 +144,9 @@ class Params:
         turn, not a bias (a slow turn otherwise looks like rest, and the zero-rate update
         would take its rate for a bias). Dimensionless, 0 = no gate.
     rest_rate_tol : float
-        The rate, rad/s, tolerated in that gate on top of the bias uncertainty.
+        The rate, rad/s, tolerated in that gate on top of the bias uncertainty (default
+        0.5 °/s): once the bias is known, a steady turn faster than rest_gate × rest_rate_tol
+        = 2 °/s is a turn, not a bias (tested).
     motion_bias_std : float
         Rad/s (default 0.3 °/s). The zero-rate update measures the bias at zero rate; in
         motion the gyroscope's rate-dependent errors (scale factor and its asymmetry,
@@ -161,7 +167,9 @@ class Params:
         The bias standard deviation used in that gate is capped at this, rad/s (default
         6 °/s): right after a cold start, when the bias is still uncertain by the full
         prior, a steady rate up to about ``rest_gate`` × 6 = 24 °/s is taken for a bias and
-        a faster one for a turn. 0 = no cap.
+        a faster one for a turn. 0 = no cap. It matters only with a prior wider than 6 °/s
+        (the default prior is 3 °/s): with 20 °/s and no cap a steady 30 °/s turn from a cold
+        start is taken for a bias (tested).
     rest_acc_drift : float
         Rest detection, m/s²: a still period ends when the accelerometer's low-pass has
         moved by more than this since it began (a slow turn across gravity, or a slow translation; 0.02
@@ -195,7 +203,8 @@ class Params:
         misalignment) on some recordings (``docs/accuracy.md``).
     q_gyr_scale2 : float
         Random walk of the scale errors, 1/s (1/s² per sample without
-        ``rate_independent``); 0 = constant scale errors.
+        ``rate_independent``); 0 = constant scale errors (default: the scale of a MEMS
+        gyroscope drifts with temperature far more slowly than a recording lasts).
     bias_hold : float
         Fraction (0–1, default 1) of the accelerometer update's correction of the bias and
         scale states that is taken back in motion while the accelerometer does not follow
@@ -329,6 +338,42 @@ class Params:
         if unknown:
             raise InputError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return cls(**d)
+
+    def save(self, path, **extra) -> None:
+        """Write the parameters as JSON: ``{"format": "dcmimu-params", "version": 1, "params": {...}}``
+        plus any ``extra`` keys (e.g. what a tuning fitted and on which trials)."""
+        import json
+
+        doc = dict(format=FILE_FORMAT, version=FILE_VERSION, params=self.to_dict(), **extra)
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(doc, fh, indent=1)
+
+    @classmethod
+    def load(cls, path) -> "Params":
+        """Parameters from a file of :meth:`save`; also the older layouts: a plain JSON object of
+        fields, or one with the fields under "params" (fields not given keep their defaults)."""
+        import json
+
+        try:
+            with open(path, encoding="utf-8") as fh:
+                d = json.load(fh)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path}: not valid JSON ({exc})") from None
+        if isinstance(d, dict) and d.get("format", FILE_FORMAT) != FILE_FORMAT:
+            raise InputError(f"{path}: a {d.get('format')!r} file, not dcmimu parameters")
+        if isinstance(d, dict) and int(d.get("version", FILE_VERSION)) > FILE_VERSION:
+            raise InputError(f"{path}: parameters file version {d['version']} is newer than this dcmimu reads "
+                             f"({FILE_VERSION}); update dcmimu")
+        d = d.get("params", d) if isinstance(d, dict) else d
+        if not isinstance(d, dict):
+            raise InputError(f"{path}: expected a JSON object of parameters")
+        d = {k: v for k, v in d.items() if k not in ("format", "version")}
+        try:
+            return cls.from_dict(d)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{path}: {exc}") from None
 
     def replace(self, **changes: object) -> "Params":
         """A copy with some fields changed (validated)."""
