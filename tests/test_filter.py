@@ -855,3 +855,17 @@ def test_q_gyr_scale2_lets_the_scale_errors_wander():
     assert np.allclose(np.diagonal(fixed.cov[-1])[6:], v0, rtol=1e-6)
     grown = np.diagonal(walk.cov[-1])[6:] - v0
     assert np.allclose(grown, 1e-6 * 30.0, rtol=0.05)
+
+
+def test_every_field_states_its_paper_value():
+    """Params.paper() is built from PAPER, which names every field: an option added without
+    saying what the published filter does with it fails here (and the golden test then checks
+    that paper() is still the published filter)."""
+    import dataclasses
+
+    from dcmimu import params as P
+
+    assert set(P.PAPER) == {f.name for f in dataclasses.fields(Params)}
+    p = Params.paper()
+    for k, v in P.PAPER.items():
+        assert getattr(p, k) == (getattr(Params(), k) if v is P.INACTIVE else v), k

@@ -309,15 +309,9 @@ class Params:
 
     @classmethod
     def paper(cls) -> "Params":
-        """The published filter exactly: Table 1 values, MATLAB original, no safeguards."""
-        return cls(
-            g0=9.8189, q_dcm2=0.1**2, q_bias2=0.0001**2, r_acc2=0.5**2, r_a2=10.0**2,
-            p_dcm2_init=1.0**2, p_bias2_init=0.1**2, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0),
-            yaw_method="published", joseph=True, s_clamp=0.0, p_increment=0.0,
-            prediction="first_order", rate_independent=False, acc_lowpass_s=0.0,
-            rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0, lowpass_bias_coupling=False, motion_bias_std=0.0, gyr_scale_std=0.0,
-            motion_bias_memory_s=0.0, r_acc2_still=0.0, bias_hold=0.0,
-        )
+        """The published filter exactly: Table 1 values, MATLAB original, no safeguards
+        (:data:`PAPER` holds the value of every field)."""
+        return cls(**{k: v for k, v in PAPER.items() if v is not INACTIVE})
 
     @classmethod
     def cpp(cls) -> "Params":
@@ -383,3 +377,24 @@ class Params:
         """The kernel's configuration vector (internal; its layout is declared in
         :mod:`dcmimu._kernels.layout`)."""
         return np.array(_layout.pack(self))
+
+
+#: A field that does nothing in the published filter because the option it belongs to is
+#: switched off there (it keeps its default in :meth:`Params.paper`).
+INACTIVE = object()
+
+#: The published filter, field by field. Every field of Params must be here: a new option
+#: states its paper value (normally "off") or INACTIVE, or a test fails.
+PAPER = dict(
+    g0=9.8189, q_dcm2=0.1**2, q_bias2=0.0001**2, r_acc2=0.5**2, r_a2=10.0**2, p_dcm2_init=1.0**2,
+    p_bias2_init=0.1**2, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0), yaw_method="published", joseph=True, s_clamp=0.0,
+    p_increment=0.0, prediction="first_order", rate_independent=False,
+    # options that are off in the paper
+    acc_lowpass_s=0.0, lowpass_bias_coupling=False, rest_gyr_thresh=0.0, q_scale2=0.0, p_dcm2_accel_init=0.0,
+    motion_bias_std=0.0, gyr_scale_std=0.0, motion_bias_memory_s=0.0, r_acc2_still=0.0, bias_hold=0.0,
+    # parts of options that are off
+    r_still_rate=INACTIVE, r_still_bias_std=INACTIVE, rest_acc_thresh=INACTIVE, rest_min_s=INACTIVE,
+    rest_bias_r2=INACTIVE, rest_lowpass_s=INACTIVE, rest_gate=INACTIVE, rest_rate_tol=INACTIVE,
+    rest_acc_drift=INACTIVE, rest_acc_r2=INACTIVE, rest_gate_bias_max=INACTIVE, q_gyr_scale2=INACTIVE,
+    hold_tilt_rate=INACTIVE, hold_bias_std=INACTIVE, follow_s=INACTIVE,
+)
