@@ -215,7 +215,8 @@ class Params:
         as the gyroscope turns gravity, and a bias learnt from it is invented (6–12 °/s
         on real robots). Following is measured from the data: the rate at which the
         accelerometer direction moves (measured, d) against the rate the gyroscope
-        predicts for a world-fixed direction (p), low-passed over ``follow_s``:
+        predicts for a world-fixed direction (p), over windows of at least 20 ms (so that
+        noise and vibration at high rates average out), low-passed over ``follow_s``:
         κ = ⟨d·p⟩/⟨|p|²⟩ is 1 when it follows, 0 when it stays put (noise and
         acceleration average out of the product), and the weight w = clip(κ, 0, 1) ·
         D/(D + ``hold_tilt_rate``²), D = ⟨|p|²⟩, also asks that it turns fast enough to be

@@ -446,11 +446,19 @@ def _shift_by(st, S, d0, d1, d2):
         st[I_M + i] += st[S + 3 * i] * d0 + st[S + 3 * i + 1] * d1 + st[S + 3 * i + 2] * d2
 
 
+#: The accelerometer direction is compared with the gyroscope's prediction over windows of at
+#: least this long, s: over a single sample at 1 kHz the direction moves by far less than
+#: sensor noise and motor vibration move it, and the vibration of the gyroscope and of the
+#: accelerometer (one shaking) would correlate; over 20 ms vibration averages out of both.
+FOLLOW_WINDOW_S = 0.02
+
+
 @njit(**_NB)
 def _follow_stats(st, ax, ay, az, h):
-    """Low-passed statistics of how the accelerometer direction moves: D = |p|^2 / h^2 and
-    N = (d . p) / h^2, with d its measured change over the step and p the change the
-    gyroscope predicts for a direction fixed in the world (A u - u, u the previous one)."""
+    """Low-passed statistics of how the accelerometer direction moves, per window of at least
+    FOLLOW_WINDOW_S: D = |p|^2 / T^2 and N = (d . p) / T^2, with d the direction's measured
+    change over the window (duration T) and p the change the gyroscope predicts for a
+    direction fixed in the world (its start direction turned by every step's A)."""
     n = math.sqrt(ax * ax + ay * ay + az * az)
     if not n > 0.0:
         return
@@ -460,17 +468,33 @@ def _follow_stats(st, ax, ay, az, h):
     v0 = st[I_APREV]
     v1 = st[I_APREV + 1]
     v2 = st[I_APREV + 2]
-    _put3(st, I_APREV, u0, u1, u2)
-    if v0 == 0.0 and v1 == 0.0 and v2 == 0.0:
+    if v0 == 0.0 and v1 == 0.0 and v2 == 0.0:  # the first sample starts the first window
+        _put3(st, I_APREV, u0, u1, u2)
+        _put3(st, I_ACAR, u0, u1, u2)
+        st[I_FOLT] = 0.0
         return
     A = st[I_A:I_A + 9]
-    p0 = A[0] * v0 + A[1] * v1 + A[2] * v2 - v0
-    p1 = A[3] * v0 + A[4] * v1 + A[5] * v2 - v1
-    p2 = A[6] * v0 + A[7] * v1 + A[8] * v2 - v2
-    k = st[I_KFOL]
-    ih2 = 1.0 / (h * h)
-    st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * ih2 - st[I_TILT2])
-    st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * ih2 - st[I_KAPN])
+    c0 = st[I_ACAR]
+    c1 = st[I_ACAR + 1]
+    c2 = st[I_ACAR + 2]
+    w0 = A[0] * c0 + A[1] * c1 + A[2] * c2
+    w1 = A[3] * c0 + A[4] * c1 + A[5] * c2
+    w2 = A[6] * c0 + A[7] * c1 + A[8] * c2
+    T = st[I_FOLT] + h
+    if T < FOLLOW_WINDOW_S:
+        _put3(st, I_ACAR, w0, w1, w2)
+        st[I_FOLT] = T
+        return
+    p0 = w0 - v0
+    p1 = w1 - v1
+    p2 = w2 - v2
+    k = 1.0 - math.exp(-T / st[I_FOLS]) if st[I_FOLS] > 0.0 else 1.0
+    it2 = 1.0 / (T * T)
+    st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * it2 - st[I_TILT2])
+    st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * it2 - st[I_KAPN])
+    _put3(st, I_APREV, u0, u1, u2)
+    _put3(st, I_ACAR, u0, u1, u2)
+    st[I_FOLT] = 0.0
 
 
 @njit(**_NB)
@@ -815,6 +839,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0
     _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest)
     if acc_ok and cfg[C_HOLD] > 0.0:
+        st[I_FOLS] = cfg[C_FOLLOW_S]
         _follow_stats(st, ax, ay, az, h)
     b0 = st[I_B]
     b1 = st[I_B + 1]

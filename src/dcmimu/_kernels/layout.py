@@ -51,9 +51,12 @@ STATE = (
     ("SLP", 9, "S = dm/db, how m depends on the bias estimate (3x3 row-major)"),
     ("SK", 9, "S_k = dm/dk, how m depends on the scale errors (3x3 row-major)"),
     # does the accelerometer follow gravity? (the bias hold)
-    ("APREV", 3, "the previous accelerometer direction (unit); zero before the first sample"),
-    ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the previous accelerometer "
-                 "direction, (rad/s)^2"),
+    ("APREV", 3, "the accelerometer direction (unit) at the start of the current window; zero before the first sample"),
+    ("ACAR", 3, "that direction turned by the gyroscope since the window began"),
+    ("FOLT", 1, "time since the window began, s"),
+    ("FOLS", 1, "scratch: FOLLOW_S for this step"),
+    ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the accelerometer direction "
+                 "(per window), (rad/s)^2"),
     ("KAPN", 1, "N: low-passed product of that predicted rate and the measured one, (rad/s)^2"),
     # rest detection
     ("GLP", 3, "low-passed gyroscope, rad/s"),
