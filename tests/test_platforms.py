@@ -76,7 +76,7 @@ def _bias_error_after(res, sim, after_s):
 
 
 @pytest.mark.parametrize("platform,rate,bound", [("vehicle", 30.0, 6.0), ("multirotor", 100.0, 2.0),
-                                                 ("multirotor", 30.0, 2.0)])
+                                                 ("multirotor", 30.0, 2.0), ("multirotor", 1000.0, 2.0)])
 def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound):
     """Industrial part (offsets within 0.2 deg/s) on a vehicle in sustained 2-5 m/s^2 turns, or a
     multirotor in aggressive flight: with the hold the bias error stays below ``bound``; without
