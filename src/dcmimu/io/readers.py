@@ -391,7 +391,10 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
         try:
             data = np.array([[float(v) if v.strip() != "" else np.nan for v in r] for r in body])
         except ValueError as exc:
-            raise InputError(f"{p}: non-numeric value in the data ({exc})") from None
+            bad = next((i for i, r in enumerate(body) if not numeric(r)), None)
+            hint = (f"; data row {bad + 1} is not numbers: if the lines above the header are not data, skip them "
+                    "with --skip-rows (Python: skip_rows=)" if bad is not None and bad < 5 else "")
+            raise InputError(f"{p}: non-numeric value in the data ({exc}){hint}") from None
         if data.size == 0:
             raise InputError(f"{p}: no complete data rows")
 
