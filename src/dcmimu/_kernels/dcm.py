@@ -593,28 +593,24 @@ def _coupling(st, g0, S):
 
 
 @njit(**_NB)
-def _hold_bias(st, nine, f, K, y0, y1, y2, s00, s01, s02, s11, s12, s22):
+def _hold_bias(st, nine, f, K, M, y0, y1, y2):
     """Take back the fraction f of the correction of the bias (and scale) states, K_x y for
     the rows x = 3.., after the standard update with K, and keep P honest for the gain
     actually used, K' = K - D with D = f K_x in those rows: P = P_std + D S D^T, i.e.
-    P_xx += f^2 K_x S K_x^T."""
+    P_xx += f^2 K_x S K_x^T = f^2 M_x K_x^T (K S = M = P H^T, the rows of the update's M)."""
     n = 9 if nine else 6
     P = st[I_P:I_P + T9]
-    for i in range(3, n):
-        a0 = K[3 * i]
-        a1 = K[3 * i + 1]
-        a2 = K[3 * i + 2]
-        st[I_C + i] -= f * (a0 * y0 + a1 * y1 + a2 * y2)
     q = f * f
     for i in range(3, n):
         a0 = K[3 * i]
         a1 = K[3 * i + 1]
         a2 = K[3 * i + 2]
-        u0 = a0 * s00 + a1 * s01 + a2 * s02
-        u1 = a0 * s01 + a1 * s11 + a2 * s12
-        u2 = a0 * s02 + a1 * s12 + a2 * s22
+        st[I_C + i] -= f * (a0 * y0 + a1 * y1 + a2 * y2)
+        u0 = q * M[3 * i]
+        u1 = q * M[3 * i + 1]
+        u2 = q * M[3 * i + 2]
         for j in range(i, n):
-            P[tri(i, j, n)] += q * (u0 * K[3 * j] + u1 * K[3 * j + 1] + u2 * K[3 * j + 2])
+            P[tri(i, j, n)] += u0 * K[3 * j] + u1 * K[3 * j + 1] + u2 * K[3 * j + 2]
 
 
 @njit(**_NB)
@@ -678,7 +674,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
         _correct(st, 9, y0, y1, y2)
         _ekf.update_cov9(P, K, M)
         if hold > 0.0:
-            _hold_bias(st, nine, hold, K, y0, y1, y2, E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
+            _hold_bias(st, nine, hold, K, M, y0, y1, y2)
     elif through_lowpass:
         g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
         _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22, M)
@@ -688,7 +684,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
         _correct(st, 6, y0, y1, y2)
         _ekf.update_cov_lp(P, K, M)
         if hold > 0.0:
-            _hold_bias(st, nine, hold, K, y0, y1, y2, E[0] + r, E[1], E[2], E[3] + r, E[4], E[5] + r)
+            _hold_bias(st, nine, hold, K, M, y0, y1, y2)
     else:
         _update_direct(st, cfg, P, K, r, y0, y1, y2)
 
