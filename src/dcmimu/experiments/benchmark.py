@@ -10,8 +10,6 @@ removing the constant offset at the first evaluated sample.
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import pathlib
 from dataclasses import dataclass, field
@@ -191,15 +189,8 @@ def format_table(res: BenchmarkResult) -> str:
 
 def save(res: BenchmarkResult, out_dir: str | pathlib.Path, stem: str = "benchmark") -> list[pathlib.Path]:
     """Write ``stem.csv`` and ``stem.json`` (per trial and mean rows) into ``out_dir``."""
-    d = pathlib.Path(out_dir)
-    d.mkdir(parents=True, exist_ok=True)
-    rows = res.rows()
-    p_csv = d / f"{stem}.csv"
-    with p_csv.open("w", newline="") as fh:
-        wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        wr.writeheader()
-        wr.writerows(rows)
-    p_json = d / f"{stem}.json"
-    p_json.write_text(json.dumps(dict(units="deg", metric="RMSE over the movement phase (BROAD definitions)",
-                                      bias_deg_s=res.bias_deg_s, from_motion=res.from_motion, rows=rows), indent=1))
-    return [p_csv, p_json]
+    from dcmimu.experiments.recordings import write_rows
+
+    return write_rows(out_dir, stem, res.rows(), units="deg", metric="RMSE over the movement phase (BROAD definitions)",
+                      bias_deg_s=res.bias_deg_s, from_motion=res.from_motion)
+

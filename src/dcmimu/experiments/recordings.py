@@ -312,13 +312,12 @@ def format_table(tab: Table) -> str:
     return "\n".join(lines)
 
 
-def save(tab: Table, out_dir: str | pathlib.Path, stem: str = "recordings") -> list[pathlib.Path]:
-    """``stem.csv`` and ``stem.json`` in ``out_dir``."""
+def write_rows(out_dir: str | pathlib.Path, stem: str, rows: list[dict], **meta) -> list[pathlib.Path]:
+    """``stem.csv`` (the rows) and ``stem.json`` (``meta`` and the rows; NaN as null) in ``out_dir``."""
     d = pathlib.Path(out_dir)
     if d.exists() and not d.is_dir():
         raise InputError(f"{d}: exists and is not a directory")
     d.mkdir(parents=True, exist_ok=True)
-    rows = tab.rows()
     p_csv = d / f"{stem}.csv"
     with p_csv.open("w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -326,9 +325,14 @@ def save(tab: Table, out_dir: str | pathlib.Path, stem: str = "recordings") -> l
         wr.writerows(rows)
     p_json = d / f"{stem}.json"
     clean = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in rows]
-    p_json.write_text(json.dumps(dict(units=dict(inclination_deg="deg", yaw_change_deg="deg", bias="deg/s", t="s"),
-                                      rows=clean), indent=1))
+    p_json.write_text(json.dumps(dict(meta, rows=clean), indent=1))
     return [p_csv, p_json]
+
+
+def save(tab: Table, out_dir: str | pathlib.Path, stem: str = "recordings") -> list[pathlib.Path]:
+    """``stem.csv`` and ``stem.json`` in ``out_dir``."""
+    return write_rows(out_dir, stem, tab.rows(),
+                      units=dict(inclination_deg="deg", yaw_change_deg="deg", bias="deg/s", t="s"))
 
 
 def plot_case(case: Case, outputs: dict[str, Output], path: str | pathlib.Path) -> None:
