@@ -107,13 +107,13 @@ def process_file(path, output: Optional[str], options: Options = Options(),
     from dcmimu.filter import estimate
     from dcmimu.io import read, write_csv, write_parquet
 
+    try:
+        params = Params.from_dict(dict(options.params))
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"parameters: {exc}") from None
     if _streams(path, output, options, allow_stream):
         from dcmimu.io import stream
 
-        try:
-            params = Params.from_dict(dict(options.params))
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"parameters: {exc}") from None
         read_kw = dict(columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
                        acc_unit=options.acc_unit, time_unit=options.time_unit, delimiter=options.delimiter,
                        skip_rows=options.skip_rows)
@@ -125,10 +125,6 @@ def process_file(path, output: Optional[str], options: Options = Options(),
         rec = read(path, columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
                    acc_unit=options.acc_unit, time_unit=options.time_unit, rate=options.rate, topic=options.topic,
                    delimiter=options.delimiter, skip_rows=options.skip_rows)
-        try:
-            params = Params.from_dict(dict(options.params))
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"parameters: {exc}") from None
         gyr, acc = rec.gyr, rec.acc
         if options.calibration:
             from dcmimu import calibration

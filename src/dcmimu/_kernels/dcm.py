@@ -243,7 +243,6 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
         st[I_KREST] = 1.0 - math.exp(-h / cfg[C_REST_LP_S])
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
-        st[I_KFOL] = 1.0 - math.exp(-h / cfg[C_FOLLOW_S]) if cfg[C_FOLLOW_S] > 0.0 else 1.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
         init_cov9(st, cfg[C_SCALE_P0])
 
@@ -454,7 +453,7 @@ FOLLOW_WINDOW_S = 0.02
 
 
 @njit(**_NB)
-def _follow_stats(st, ax, ay, az, h):
+def _follow_stats(st, cfg, ax, ay, az, h):
     """Low-passed statistics of how the accelerometer direction moves, per window of at least
     FOLLOW_WINDOW_S: D = |p|^2 / T^2 and N = (d . p) / T^2, with d the direction's measured
     change over the window (duration T) and p the change the gyroscope predicts for a
@@ -488,7 +487,7 @@ def _follow_stats(st, ax, ay, az, h):
     p0 = w0 - v0
     p1 = w1 - v1
     p2 = w2 - v2
-    k = 1.0 - math.exp(-T / st[I_FOLS]) if st[I_FOLS] > 0.0 else 1.0
+    k = 1.0 - math.exp(-T / cfg[C_FOLLOW_S])  # once per window
     it2 = 1.0 / (T * T)
     st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * it2 - st[I_TILT2])
     st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * it2 - st[I_KAPN])
@@ -562,8 +561,7 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
         w1 = st[I_WR + 1]
         w2 = st[I_WR + 2]
         wr = (w0 * w0 + w1 * w1 + w2 * w2) / (cfg[C_R_STILL_RATE] * cfg[C_R_STILL_RATE])
-        bb = BB9 if nine else BB6
-        vb = (st[I_P + bb[0]] + st[I_P + bb[3]] + st[I_P + bb[5]]) / 3.0
+        vb = _bias_var(st, nine)
         sb = cfg[C_R_STILL_BIAS_STD]
         fb = 1.0 / (1.0 + vb / (sb * sb)) if sb > 0.0 else 1.0
         r += fb * cfg[C_R_STILL] / (1.0 + wr) / (g0 * g0)
@@ -647,10 +645,11 @@ def _hold_fraction(st, cfg, nine):
 
 
 @njit(**_NB)
-def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
+def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
     """Stage 8: z/g0 = c + v with H = [I 0] (raw sample or uncoupled low-pass), or H = [I G]
     (G = -S/g0) through the coupled low-pass; the 9-state filter always takes H = [I G Gk].
-    In motion, the fraction :func:`_hold_fraction` of the bias and scale corrections is taken back."""
+    In motion, the fraction :func:`_hold_fraction` of the bias and scale corrections is taken back
+    (in the updates through M = P H^T; the direct update, no low-pass and 6 states, has none)."""
     g0 = cfg[C_G0]
     y0 = st[I_Z] / g0 - st[I_C]
     y1 = st[I_Z + 1] / g0 - st[I_C + 1]
@@ -658,6 +657,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
     P = st[I_P:I_P + T9]
     K = st[I_GAIN:I_GAIN + 27]
     M = st[I_PHT:I_PHT + 27]
+    # (from the bias variance before this update)
     hold = _hold_fraction(st, cfg, nine) if in_motion and cfg[C_HOLD] > 0.0 else 0.0
     if nine:
         g00 = g01 = g02 = g10 = g11 = g12 = g20 = g21 = g22 = 0.0
@@ -673,8 +673,6 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
         _ekf.gain9(M, i00, i01, i02, i11, i12, i22, K)
         _correct(st, 9, y0, y1, y2)
         _ekf.update_cov9(P, K, M)
-        if hold > 0.0:
-            _hold_bias(st, nine, hold, K, M, y0, y1, y2)
     elif through_lowpass:
         g00, g01, g02, g10, g11, g12, g20, g21, g22 = _coupling(st, g0, I_SLP)
         _ekf.cross_lp(P, g00, g01, g02, g10, g11, g12, g20, g21, g22, M)
@@ -683,10 +681,11 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion, h):
         _ekf.gain_lp(M, i00, i01, i02, i11, i12, i22, K)
         _correct(st, 6, y0, y1, y2)
         _ekf.update_cov_lp(P, K, M)
-        if hold > 0.0:
-            _hold_bias(st, nine, hold, K, M, y0, y1, y2)
     else:
         _update_direct(st, cfg, P, K, r, y0, y1, y2)
+        return
+    if hold > 0.0:
+        _hold_bias(st, nine, hold, K, M, y0, y1, y2)
 
 
 @njit(**_NB)
@@ -835,8 +834,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0
     _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest)
     if acc_ok and cfg[C_HOLD] > 0.0:
-        st[I_FOLS] = cfg[C_FOLLOW_S]
-        _follow_stats(st, ax, ay, az, h)
+        _follow_stats(st, cfg, ax, ay, az, h)
     b0 = st[I_B]
     b1 = st[I_B + 1]
     b2 = st[I_B + 2]
@@ -846,7 +844,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     status = STATUS_PREDICT_ONLY
     if acc_ok:
         r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)
-        _acc_update(st, cfg, r, nine, coupled and not raw_at_rest, not at_rest, h)
+        _acc_update(st, cfg, r, nine, coupled and not raw_at_rest, not at_rest)
         status = STATUS_OK
     if at_rest:
         _zero_rate_update(st, cfg, nine, h)

@@ -40,11 +40,10 @@ STATE = (
     ("P0C", 1, "the initial variance of c (p_dcm2_init), kept for a restart"),
     ("P0B", 1, "the initial variance of the bias (p_bias2_init), kept for a restart"),
     ("LPINIT", 1, "1 once the low-passes have been initialised"),
-    ("HLAST", 1, "cache: the sample period the four gains below were computed for, s"),
+    ("HLAST", 1, "cache: the sample period the three gains below were computed for, s"),
     ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
     ("KREST", 1, "cache: gain of the rest-detection low-passes"),
     ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
-    ("KFOL", 1, "cache: gain of the low-passes N and D of the bias hold (time constant FOLLOW_S)"),
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
@@ -54,7 +53,6 @@ STATE = (
     ("APREV", 3, "the accelerometer direction (unit) at the start of the current window; zero before the first sample"),
     ("ACAR", 3, "that direction turned by the gyroscope since the window began"),
     ("FOLT", 1, "time since the window began, s"),
-    ("FOLS", 1, "scratch: FOLLOW_S for this step"),
     ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the accelerometer direction "
                  "(per window), (rad/s)^2"),
     ("KAPN", 1, "N: low-passed product of that predicted rate and the measured one, (rad/s)^2"),
