@@ -13,15 +13,19 @@ from __future__ import annotations
 import math
 import os
 import warnings
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Literal, Optional, Union
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dcmimu import heading as _heading
 from dcmimu._kernels import dcm as _k
+from dcmimu._kernels import heading as _hk
 from dcmimu._kernels import smoother as _sm
 from dcmimu.errors import InputError, TimingWarning, UnitsWarning
+from dcmimu.heading import HeadingParams
 from dcmimu.params import Params
 
 Init = Literal["accel", "params"]
@@ -37,9 +41,12 @@ class Result:
     Attributes
     ----------
     quat : (N, 4) ndarray
-        Orientation quaternion (w, x, y, z), sensor → navigation, z up, w ≥ 0.
+        Orientation quaternion (w, x, y, z), sensor → navigation, z up, w ≥ 0. With a
+        magnetometer the navigation frame is ENU (x east, y north: magnetic, or true with
+        ``HeadingParams.declination``); without one, its x axis is the sensor's heading at the start.
     roll, pitch, yaw : (N,) ndarray
-        ZYX Euler angles, rad. Roll and pitch are absolute; yaw is relative to the start.
+        ZYX Euler angles, rad. Roll and pitch are absolute; yaw is relative to the start, or
+        with a magnetometer absolute: 0 = the sensor's x axis east, π/2 = north.
     bias, bias_std : (N, 3) ndarray
         Gyroscope bias estimate and its standard deviation, rad/s.
     acc_ng : (N, 3) ndarray
@@ -66,6 +73,13 @@ class Result:
         The filter after the last sample: pass it as ``estimate(..., state=res.state)`` to go
         on with the next part of a recording exactly as if it were one (None from the
         smoother, which looks at the whole recording at once).
+    heading_std : (N,) ndarray or None
+        With a magnetometer: standard deviation of the absolute heading, rad.
+    mag_status : (N,) ndarray of int8 or None
+        With a magnetometer, per sample: 0 used, 1 disturbed (left out; the gyroscope
+        carried the heading), 2 no magnetometer sample, 3 a disturbance that turns with the
+        sensor became the new hard-iron offset, 4 a lasting disturbance became the new
+        reference field (``dcmimu.heading.MAG_*``).
     """
 
     quat: np.ndarray
@@ -82,6 +96,8 @@ class Result:
     params: Params
     gyr_scale: Optional[np.ndarray] = None
     state: Optional["FilterState"] = None
+    heading_std: Optional[np.ndarray] = None
+    mag_status: Optional[np.ndarray] = None
 
     def __len__(self) -> int:
         return self.quat.shape[0]
@@ -314,7 +330,8 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
              dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
              params: Optional[Params] = None, init: Init = "accel", cov: bool = False,
              smooth: bool = False, progress: Optional[Callable[[int, int], None]] = None,
-             state: Optional[FilterState] = None) -> Result:
+             state: Optional[FilterState] = None, mag: Optional[ArrayLike] = None,
+             heading: Optional[HeadingParams] = None) -> Result:
     """Estimate attitude and gyroscope bias over a whole recording, or one part of it.
 
     Parameters
@@ -347,6 +364,14 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         previous part of the recording (or ``DCMIMU.get_state()``). A long log processed in
         parts this way gives the same result as in one call. With ``t``, the first sample's
         period is taken from the previous part's last timestamp.
+    mag : (N, 3) array_like, optional
+        Magnetometer samples, sensor frame, any unit (µT, gauss, …), hard and soft iron
+        calibrated if possible (:mod:`dcmimu.calibration`); NaN rows where there is none (a
+        slower magnetometer). With it the heading is absolute (:mod:`dcmimu.heading`); roll,
+        pitch and the bias are exactly those without it.
+    heading : HeadingParams, optional
+        Parameters of the heading filter (``HeadingParams()`` by default; the declination is
+        one of them).
 
     Returns
     -------
@@ -371,9 +396,35 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     for msg in check_timing(h, g):
         warnings.warn(msg, TimingWarning, stacklevel=2)
 
+    m = None if mag is None else _heading.as_mag(mag, n)
+    if heading is not None and not isinstance(heading, HeadingParams):
+        raise InputError(f"heading must be a HeadingParams, got {type(heading).__name__}")
+    if m is None and heading is not None:
+        raise InputError("heading parameters were given but no mag: pass the magnetometer as mag=")
+    if m is None and state is not None and state.heading is not None:
+        raise InputError("this state comes from a run with a magnetometer: pass mag= for the next part too")
     st = _initial_state(params) if state is None else _raw_from_state(state, cfg)
     if smooth:
-        return _smooth(st, cfg, params, g, a, h, cov, progress)
+        res = _smooth(st, cfg, params, g, a, h, cov, progress)
+        return res if m is None else _with_heading(res, _heading.smooth(res.quat, m, h, heading))
+    res = _forward(st, cfg, params, g, a, h, cov, progress, t)
+    if m is None:
+        return res
+    hrun = _heading.run(res.quat, m, h, heading, None if state is None else state.heading)
+    return _with_heading(res, hrun)
+
+
+def _with_heading(res: Result, hrun: "_heading.HeadingRun") -> Result:
+    """``res`` with the absolute orientation of the heading filter (roll and pitch untouched)."""
+    yaw = np.angle(np.exp(1j * (res.yaw + hrun.offset)))
+    st = None if res.state is None else dataclasses.replace(res.state, heading=hrun.state)
+    return dataclasses.replace(res, quat=hrun.quat, yaw=yaw, heading_std=hrun.heading_std,
+                               mag_status=hrun.status, state=st)
+
+
+def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
+    """The filter over every sample, in chunks."""
+    n = g.shape[0]
     out_x = np.empty((n, 6))
     out_pd = np.empty((n, 3))
     out_euler = np.empty((n, 3))
@@ -456,6 +507,7 @@ class FilterState:
     yaw: float           #: relative yaw, rad
     raw: np.ndarray      #: the full kernel state vector (internal layout)
     t_last: Optional[float] = None  #: timestamp of the last sample, s (from estimate(t=...))
+    heading: Optional[np.ndarray] = None  #: the heading filter's kernel state, with a magnetometer
 
 
 def _state_from_raw(st: np.ndarray, cfg: np.ndarray, t_last: Optional[float] = None) -> FilterState:
@@ -491,6 +543,7 @@ def _raw_from_state(state: FilterState, cfg: np.ndarray) -> np.ndarray:
 
 
 _ndarray = np.ndarray
+_NAN3 = np.full(3, np.nan)
 
 
 def _vec3(name: str, v: ArrayLike) -> np.ndarray:
@@ -524,12 +577,20 @@ class DCMIMU:
     0.0
     """
 
-    def __init__(self, params: Optional[Params] = None, init: Init = "accel") -> None:
+    def __init__(self, params: Optional[Params] = None, init: Init = "accel",
+                 heading: Optional[HeadingParams] = None) -> None:
         self._params, cfg = _config(params, init)
         # one buffer: kernel state, then configuration (one array to hand to the kernel)
         self._buf = np.concatenate([_initial_state(self._params), cfg])
         self._st = self._buf[:_k.ST_LEN]
         self._cfg = self._buf[_k.ST_LEN:]
+        if heading is not None and not isinstance(heading, HeadingParams):
+            raise InputError(f"heading must be a HeadingParams, got {type(heading).__name__}")
+        self._heading = heading or HeadingParams()
+        self._hc = self._heading.to_array()
+        self._hs = np.zeros(_hk.HST_LEN)
+        self._hq = np.empty(4)  # scratch: q_rel of the latest step
+        self._mag_status = _hk.NO_MAG
 
     @property
     def params(self) -> Params:
@@ -538,13 +599,29 @@ class DCMIMU:
     def reset(self) -> None:
         """Back to the initial state."""
         self._st[:] = _initial_state(self._params)
+        self._hs[:] = 0.0
+        self._mag_status = _hk.NO_MAG
 
-    def update(self, gyr: ArrayLike, acc: ArrayLike, dt: float) -> int:
-        """Process one sample: gyroscope (rad/s), accelerometer (m/s²), period dt (s).
+    def update(self, gyr: ArrayLike, acc: ArrayLike, dt: float, mag: Optional[ArrayLike] = None) -> int:
+        """Process one sample: gyroscope (rad/s), accelerometer (m/s²), period dt (s) and,
+        optionally, magnetometer (any unit; None or NaN when there is no new sample).
 
         Returns 0 (full step), 1 (predict only: accelerometer not finite) or
-        2 (skipped: gyroscope not finite; dt is carried to the next sample).
+        2 (skipped: gyroscope not finite; dt is carried to the next sample). Once a
+        magnetometer sample has been given, :attr:`quat` and :attr:`yaw` are absolute and
+        :attr:`mag_status` tells what became of the latest one.
         """
+        rc = self._update(gyr, acc, dt)
+        if mag is not None or self._hs[_hk.J_INIT] != 0.0:
+            m = _NAN3 if mag is None else _vec3("mag", mag)
+            st = self._st
+            _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], self._hq)
+            if self._hq[0] < 0.0:
+                self._hq *= -1.0
+            self._mag_status = _hk.step(self._hs, self._hc, self._hq, m, dt)
+        return rc
+
+    def _update(self, gyr: ArrayLike, acc: ArrayLike, dt: float) -> int:
         # fast path: float64 numpy arrays go straight to the kernel (one compiled version);
         # anything else is converted (or refused) first
         if gyr.__class__ is not _ndarray or gyr.dtype.char != "d":
@@ -616,16 +693,37 @@ class DCMIMU:
 
     @property
     def yaw(self) -> float:
-        """Relative yaw, rad."""
-        return float(self._st[_k.I_YAW])
+        """Yaw, rad: relative, or absolute (0 = x east) once a magnetometer sample was given."""
+        y = float(self._st[_k.I_YAW])
+        if self._hs[_hk.J_INIT] == 0.0:
+            return y
+        return math.remainder(y + self._hs[_hk.J_X + _hk.XD] - self._heading.declination, 2 * math.pi)
 
     @property
     def quat(self) -> np.ndarray:
-        """Quaternion (w, x, y, z), sensor → navigation."""
+        """Quaternion (w, x, y, z), sensor → navigation (ENU once a magnetometer sample was given)."""
         st = self._st
         q = np.empty(4)
         _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], q)
-        return q
+        if self._hs[_hk.J_INIT] == 0.0:
+            return q
+        if q[0] < 0.0:
+            q *= -1.0
+        out = np.empty(4)
+        _hk.absolute(self._hs, q, self._heading.declination, out)
+        return out
+
+    @property
+    def heading_std(self) -> float:
+        """Standard deviation of the absolute heading, rad (NaN before a magnetometer sample)."""
+        if self._hs[_hk.J_INIT] == 0.0:
+            return math.nan
+        return math.sqrt(max(self._hs[_hk.J_P], 0.0))
+
+    @property
+    def mag_status(self) -> int:
+        """What became of the latest magnetometer sample (``dcmimu.heading.MAG_*``)."""
+        return int(self._mag_status)
 
     @property
     def n_skipped(self) -> int:
@@ -634,9 +732,19 @@ class DCMIMU:
 
     def get_state(self) -> FilterState:
         """A copy of the filter state."""
-        return _state_from_raw(self._st, self._cfg)
+        st = _state_from_raw(self._st, self._cfg)
+        if self._hs[_hk.J_INIT] == 0.0:
+            return st
+        return dataclasses.replace(st, heading=self._hs.copy())
 
     def set_state(self, state: FilterState) -> None:
         """Restore a state from :meth:`get_state` or ``Result.state``; ``state.x`` and
         ``state.P`` are written over what ``state.raw`` holds for them."""
         self._st[:] = _raw_from_state(state, self._cfg)
+        if state.heading is None:
+            self._hs[:] = 0.0
+        else:
+            h = np.asarray(state.heading, dtype=np.float64)
+            if h.shape != (_hk.HST_LEN,) or not np.isfinite(h).all():
+                raise InputError(f"state.heading must be {_hk.HST_LEN} finite numbers")
+            self._hs[:] = h

@@ -117,3 +117,12 @@ def quat_from_rotvec(v: ArrayLike) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         axis = np.where(ang[..., None] > 0, v / ang[..., None], 0.0)
     return np.concatenate((np.cos(ang / 2)[..., None], axis * np.sin(ang / 2)[..., None]), axis=-1)
+
+
+def quat_rotate(q: ArrayLike, v: ArrayLike) -> np.ndarray:
+    """The vectors v (..., 3) rotated by the unit quaternions q (..., 4): R(q) v."""
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)

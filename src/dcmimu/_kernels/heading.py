@@ -1,0 +1,432 @@
+"""Compiled heading filter: absolute heading from a magnetometer, outside the tilt filter.
+
+The DCM filter gives the orientation ``q_rel`` with a relative yaw. This filter estimates the
+heading offset delta that turns it into an absolute one, q_abs = Rz(delta) q_rel (z up, y
+magnetic north), together with a hard-iron offset h of the magnetometer (sensor frame). It
+reads the DCM filter's output and never writes to it, so the magnetometer cannot change the
+inclination or the gyroscope bias.
+
+Model (one sample, sample period dt):
+
+- prediction: the relative yaw already carries the bias-corrected gyroscope; what is left of
+  the gyroscope's bias about the vertical turns delta at a rate beta (a state, a random walk),
+  delta += beta dt; delta and h are random walks too;
+- measurement: m = R_rel^T Rz(-delta) m_ref + h + noise, m_ref the field in the navigation
+  frame (learnt at the first sample: east 0, north B_h, up B_v), noise sigma_rel |m_ref| per axis;
+- disturbance tests before each update: the norm |m - h| and the dip against m_ref's, and the
+  innovation's Mahalanobis distance. A disturbed sample is not used: the heading is carried by
+  the gyroscope alone (through q_rel) and delta keeps its value;
+- while disturbed, two candidate explanations are collected over windows of ``cand_s``:
+  a new hard-iron offset (m - R^T Rz(-delta) m_ref constant in the sensor frame while the sensor
+  turns: a magnet attached to it) and, after ``new_field_s`` of disturbance, a new local field
+  (Rz(delta) R_rel (m - h) constant in the navigation frame). The first that holds is taken over.
+
+The state ``hs`` and configuration ``hc`` are flat float64 arrays with the named slots below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# ---- state: (slot, length, meaning)
+HSTATE = (
+    ("INIT", 1, "1 once the filter has been started from a magnetometer sample"),
+    ("X", 5, "x = (delta, beta, h): heading offset (rad), its rate (rad/s) and hard-iron offset "
+              "(sensor frame, field units)"),
+    ("P", 25, "covariance of x, 5x5 row-major"),
+    ("MREF", 3, "reference field in the navigation frame (east, north, up), field units"),
+    ("QPREV", 4, "q_rel of the previous sample (to measure how far the sensor turned)"),
+    ("DIST_T", 1, "time the field has been disturbed without a break, s"),
+    ("WIN_T", 1, "time in the current candidate window, s"),
+    ("WIN_N", 1, "samples in the current candidate window"),
+    ("WIN_ROT", 1, "angle the sensor turned in the current candidate window, rad"),
+    ("HSUM", 3, "window sums of the hard-iron candidate m - R^T Rz(-delta) m_ref"),
+    ("HSQ", 3, "window sums of its squares"),
+    ("ESUM", 3, "window sums of the field candidate Rz(delta) R_rel (m - h)"),
+    ("ESQ", 3, "window sums of its squares"),
+    ("NACC", 1, "number of candidates taken over (hard iron or field)"),
+    ("GATE_T", 1, "time in the current recovery window (samples whose norm and dip fit), s"),
+    ("GATE_ROT", 1, "angle the sensor turned in that window, rad"),
+    ("OFF", 2, "sum and sum of squares, over that window, of the delta each sample implies (relative to "
+                "GATE_D0), rad"),
+    ("GATE_N", 1, "samples over that time"),
+    ("GATE_F", 1, "of which failed the innovation gate"),
+    ("GATE_D0", 1, "delta when that window began, rad"),
+    ("HOME", 1, "1 while the reference field is the one learnt at the start (not a new field taken over)"),
+)
+
+HCONFIG = (
+    ("SIGMA_REL", "noise of one sample of each field axis, as a fraction of |m_ref| (the innovation gate)"),
+    ("DENSITY_REL", "noise density of each field axis used by the update, fraction of |m_ref| per sqrt(Hz): "
+                    "the variance of one sample is (DENSITY_REL |m_ref|)^2 / dt, so the heading follows the "
+                    "field with the same time constant at any rate"),
+    ("Q_DELTA", "random walk of the heading offset, rad/sqrt(s)"),
+    ("BETA_STD0", "prior std of the heading offset's rate beta (the bias about the vertical the DCM filter "
+                  "leaves), rad/s; 0 = no rate state"),
+    ("Q_BETA", "random walk of beta, rad/s/sqrt(s)"),
+    ("Q_H_REL", "random walk of the hard-iron offset, fraction of |m_ref| per sqrt(s)"),
+    ("H_STD0_REL", "prior std of the hard-iron offset, fraction of |m_ref|"),
+    ("NORM_TOL", "disturbance: largest relative deviation of |m - h| from |m_ref|"),
+    ("DIP_TOL", "disturbance: largest deviation of the dip from m_ref's, rad"),
+    ("GATE2", "disturbance: largest squared Mahalanobis distance of the innovation; 0 = no test"),
+    ("CAND_S", "length of a candidate window, s"),
+    ("CAND_STD_REL", "largest std (per axis) of a candidate over its window, fraction of |m_ref|"),
+    ("CAND_ROT", "least turn of the sensor over a window for a hard-iron candidate, rad; 0 = no hard iron"),
+    ("NEW_FIELD_S", "disturbance time after which a new local field may be taken over, s; 0 = never"),
+    ("REF_TAU_S", "time constant for learning |m_ref|'s horizontal and vertical parts, s; 0 = fixed"),
+)
+
+
+def _offsets(decl):
+    off, n = {}, 0
+    for row in decl:
+        off[row[0]] = n
+        n += row[1]
+    return off, n
+
+
+HSTATE_OFFSETS, HST_LEN = _offsets(HSTATE)
+HCFG_LEN = len(HCONFIG)
+# the slot constants, by name (a slot missing from HSTATE or HCONFIG fails here, at import)
+(J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
+ J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0) = (HSTATE_OFFSETS[n] for n in ("INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N",
+                                                  "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ", "NACC", "GATE_T", "HOME",
+                                                  "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0"))
+_CI = {row[0]: k for k, row in enumerate(HCONFIG)}
+(D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
+ D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S) = (_CI[n] for n in (
+    "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
+    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S"))
+assert len(HSTATE) == 21 and len(HCONFIG) == 15, "a slot was added: name its constant above"
+
+#: positions in x: the heading offset, its rate, the hard iron (3)
+XD, XB, XH = 0, 1, 2
+NX = 5
+
+#: flags written per sample
+USED, DISTURBED, NO_MAG, HARD_IRON, NEW_FIELD = 0, 1, 2, 3, 4
+
+_NB = dict(cache=True, nogil=True, error_model="numpy")
+
+
+@njit(**_NB)
+def _rot(q, R):
+    """Rotation matrix (body -> navigation) of the unit quaternion q (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@njit(**_NB)
+def _start(hs, hc, R, m):
+    """Start from one field sample: delta turns its horizontal part to north, beta = h = 0."""
+    e0 = R[0, 0] * m[0] + R[0, 1] * m[1] + R[0, 2] * m[2]
+    e1 = R[1, 0] * m[0] + R[1, 1] * m[1] + R[1, 2] * m[2]
+    e2 = R[2, 0] * m[0] + R[2, 1] * m[1] + R[2, 2] * m[2]
+    bh = math.hypot(e0, e1)
+    if bh <= 1e-9 * (abs(e2) + 1e-300):
+        return
+    for i in range(NX):
+        hs[J_X + i] = 0.0
+    hs[J_X + XD] = 0.5 * math.pi - math.atan2(e1, e0)
+    hs[J_MREF] = 0.0
+    hs[J_MREF + 1] = bh
+    hs[J_MREF + 2] = e2
+    b = math.sqrt(bh * bh + e2 * e2)
+    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    P[:, :] = 0.0
+    P[XD, XD] = (hc[D_SIGMA_REL] * b / bh) ** 2  # one sample's angle variance
+    P[XB, XB] = hc[D_BETA_STD0] ** 2
+    for i in range(3):
+        P[XH + i, XH + i] = (hc[D_H_STD0_REL] * b) ** 2
+    hs[J_HOME] = 1.0
+    hs[J_INIT] = 1.0
+
+
+@njit(**_NB)
+def _predict(hs, hc, b, dt):
+    """delta += beta dt; P = F P F^T + Q."""
+    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    if hc[D_BETA_STD0] > 0.0:
+        hs[J_X + XD] += hs[J_X + XB] * dt
+        for j in range(NX):          # rows: F P
+            P[XD, j] += dt * P[XB, j]
+        for i in range(NX):          # columns: (F P) F^T
+            P[i, XD] += dt * P[i, XB]
+        P[XB, XB] += hc[D_Q_BETA] ** 2 * dt
+    P[XD, XD] += hc[D_Q_DELTA] ** 2 * dt
+    qh = (hc[D_Q_H_REL] * b) ** 2 * dt
+    for i in range(3):
+        P[XH + i, XH + i] += qh
+
+
+@njit(**_NB)
+def _clear_window(hs):
+    hs[J_WIN_T] = 0.0
+    hs[J_WIN_N] = 0.0
+    hs[J_WIN_ROT] = 0.0
+    for i in range(3):
+        hs[J_HSUM + i] = 0.0
+        hs[J_HSQ + i] = 0.0
+        hs[J_ESUM + i] = 0.0
+        hs[J_ESQ + i] = 0.0
+
+
+@njit(**_NB)
+def _window_std(hs, j_sum, j_sq):
+    """Largest per-axis std of a window's candidate."""
+    n = hs[J_WIN_N]
+    worst = 0.0
+    for i in range(3):
+        mu = hs[j_sum + i] / n
+        var = max(hs[j_sq + i] / n - mu * mu, 0.0)
+        worst = max(worst, math.sqrt(var))
+    return worst
+
+
+@njit(**_NB)
+def _update(hs, hc, dm_dd, nu, b, dt):
+    """EKF update of x with the innovation nu (3) and H = [dm_dd, 0, I]. Returns the squared
+    Mahalanobis distance (with one sample's noise SIGMA_REL) and whether the gate passed; the
+    update (with the noise density DENSITY_REL) is applied only then."""
+    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    r = (hc[D_DENSITY_REL] * b) ** 2 / dt
+    r_gate = max(r, (hc[D_SIGMA_REL] * b) ** 2)
+    PHt = np.empty((NX, 3))  # P H^T: column j = P[:, XD] dm_dd[j] + P[:, XH + j]
+    for i in range(NX):
+        for j in range(3):
+            PHt[i, j] = P[i, XD] * dm_dd[j] + P[i, XH + j]
+    S = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            S[i, j] = dm_dd[i] * PHt[XD, j] + PHt[XH + i, j]
+        S[i, i] += r_gate
+    Si = np.linalg.inv(S)
+    d2 = 0.0
+    for i in range(3):
+        for j in range(3):
+            d2 += nu[i] * Si[i, j] * nu[j]
+    if hc[D_GATE2] > 0.0 and d2 > hc[D_GATE2]:
+        return d2, False
+    if r != r_gate:
+        for i in range(3):
+            S[i, i] += r - r_gate
+        Si = np.linalg.inv(S)
+    K = PHt @ Si
+    for i in range(NX):
+        hs[J_X + i] += K[i, 0] * nu[0] + K[i, 1] * nu[1] + K[i, 2] * nu[2]
+    # Joseph form: P = (I - K H) P (I - K H)^T + r K K^T
+    A = np.eye(NX)
+    for i in range(NX):
+        for j in range(3):
+            A[i, XD] -= K[i, j] * dm_dd[j]
+            A[i, XH + j] -= K[i, j]
+    Pn = A @ P @ A.T + r * (K @ K.T)
+    for i in range(NX):
+        for j in range(NX):
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+    return d2, True
+
+
+@njit(**_NB)
+def step(hs, hc, q, m, dt):
+    """One sample: q the DCM filter's q_rel (w, x, y, z), m the field (sensor frame, NaN if
+    missing), dt in s. Returns the flag (USED, DISTURBED, NO_MAG, HARD_IRON, NEW_FIELD)."""
+    R = np.empty((3, 3))
+    _rot(q, R)
+    # how far the sensor turned since the previous sample
+    dot = abs(q[0] * hs[J_QPREV] + q[1] * hs[J_QPREV + 1] + q[2] * hs[J_QPREV + 2] + q[3] * hs[J_QPREV + 3])
+    turned = 2.0 * math.acos(min(1.0, dot))
+    for i in range(4):
+        hs[J_QPREV + i] = q[i]
+    mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
+    b = math.sqrt(mr0 * mr0 + mr1 * mr1 + mr2 * mr2)
+    if hs[J_INIT] != 0.0:
+        _predict(hs, hc, b, dt)
+    if not (math.isfinite(m[0]) and math.isfinite(m[1]) and math.isfinite(m[2])):
+        return NO_MAG
+    if hs[J_INIT] == 0.0:
+        _start(hs, hc, R, m)
+        return USED if hs[J_INIT] != 0.0 else NO_MAG
+    hs[J_WIN_ROT] += turned
+    delta = hs[J_X + XD]
+    cd, sd = math.cos(delta), math.sin(delta)
+    # the reference in the relative navigation frame, r = Rz(-delta) m_ref, and dr/d(delta)
+    r0 = cd * mr0 + sd * mr1
+    r1 = -sd * mr0 + cd * mr1
+    d0 = -sd * mr0 + cd * mr1
+    d1 = -cd * mr0 - sd * mr1
+    pred = np.empty(3)   # R^T r + h
+    dm_dd = np.empty(3)
+    u = np.empty(3)      # m - h
+    nu = np.empty(3)
+    for i in range(3):
+        pred[i] = R[0, i] * r0 + R[1, i] * r1 + R[2, i] * mr2 + hs[J_X + XH + i]
+        dm_dd[i] = R[0, i] * d0 + R[1, i] * d1
+        u[i] = m[i] - hs[J_X + XH + i]
+        nu[i] = m[i] - pred[i]
+    # disturbance tests: norm and dip of m - h (independent of the heading), then the innovation
+    un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    up = R[2, 0] * u[0] + R[2, 1] * u[1] + R[2, 2] * u[2]
+    dip = math.atan2(-up, math.sqrt(max(un * un - up * up, 0.0)))
+    dip_ref = math.atan2(-mr2, math.hypot(mr0, mr1))
+    ok = abs(un / b - 1.0) <= hc[D_NORM_TOL] and abs(dip - dip_ref) <= hc[D_DIP_TOL]
+    if ok:
+        d2, ok = _update(hs, hc, dm_dd, nu, b, dt)
+        if hs[J_HOME] != 0.0 and _recover(hs, hc, R, u, r0, r1, b, dt, turned, not ok):
+            ok = True
+    else:
+        _clear_gate(hs)
+    if ok:
+        hs[J_DIST_T] = 0.0
+        _clear_window(hs)
+        tau = hc[D_REF_TAU_S]
+        if tau > 0.0:
+            # learn the size of the horizontal and vertical parts, never the reference's direction
+            delta = hs[J_X + XD]
+            cd, sd = math.cos(delta), math.sin(delta)
+            e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
+            e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
+            k = 1.0 - math.exp(-dt / tau)
+            bh = math.hypot(mr0, mr1)
+            bh_new = bh + k * (math.hypot(cd * e0 - sd * e1, sd * e0 + cd * e1) - bh)
+            hs[J_MREF] = mr0 * bh_new / bh
+            hs[J_MREF + 1] = mr1 * bh_new / bh
+            hs[J_MREF + 2] = mr2 + k * (up - mr2)
+        return USED
+    return _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd)
+
+
+@njit(**_NB)
+def _clear_gate(hs):
+    hs[J_GATE_T] = 0.0
+    hs[J_GATE_ROT] = 0.0
+    hs[J_OFF] = 0.0
+    hs[J_OFF + 1] = 0.0
+    hs[J_GATE_N] = 0.0
+    hs[J_GATE_F] = 0.0
+
+
+@njit(**_NB)
+def _recover(hs, hc, R, u, r0, r1, b, dt, turned, failed):
+    """Watch the samples whose size and dip fit the reference (home only): if over a window of
+    cand_s a quarter or more of them fail the innovation gate with the same heading discrepancy while the
+    sensor turns cand_turn, the heading drifted while the gyroscope carried it alone (a
+    disturbance that only turns the field would not give the same discrepancy at every
+    orientation): delta takes the window's mean discrepancy over. Returns True when it did."""
+    e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
+    e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
+    off = math.atan2(r0 * e1 - r1 * e0, r0 * e0 + r1 * e1)  # measured minus predicted heading
+    if hs[J_GATE_N] == 0.0:
+        hs[J_GATE_D0] = hs[J_X + XD]
+    off = off - (hs[J_X + XD] - hs[J_GATE_D0])   # as if delta had stayed at GATE_D0 (updates go on)
+    hs[J_GATE_T] += dt
+    hs[J_GATE_ROT] += turned
+    hs[J_OFF] += off
+    hs[J_OFF + 1] += off * off
+    hs[J_GATE_N] += 1.0
+    if failed:
+        hs[J_GATE_F] += 1.0
+    if hs[J_GATE_T] < hc[D_CAND_S]:
+        return False
+    n = hs[J_GATE_N]
+    mu = hs[J_OFF] / n
+    std = math.sqrt(max(hs[J_OFF + 1] / n - mu * mu, 0.0))
+    bh2 = max(hs[J_MREF] ** 2 + hs[J_MREF + 1] ** 2, 1e-300)
+    tol = hc[D_CAND_STD_REL] * b / math.sqrt(bh2)
+    jump = hs[J_GATE_F] >= 0.25 * n and hs[J_GATE_ROT] >= hc[D_CAND_ROT] and std <= tol
+    _clear_gate(hs)
+    if not jump:
+        return False
+    # the field's direction is turned by +mu from the one predicted with GATE_D0: delta = GATE_D0 - mu
+    hs[J_X + XD] = hs[J_GATE_D0] - mu
+    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    for j in range(NX):
+        P[XD, j] = 0.0
+        P[j, XD] = 0.0
+    P[XD, XD] = max(std * std, (hc[D_SIGMA_REL] * b) ** 2 / (n * bh2))
+    return True
+
+
+@njit(**_NB)
+def _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd):
+    """A rejected sample: collect the candidates, and take one over when it holds."""
+    hs[J_DIST_T] += dt
+    hs[J_WIN_T] += dt
+    hs[J_WIN_N] += 1.0
+    for i in range(3):
+        hcand = m[i] - (pred[i] - hs[J_X + XH + i])  # m - R^T Rz(-delta) m_ref
+        hs[J_HSUM + i] += hcand
+        hs[J_HSQ + i] += hcand * hcand
+    e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
+    e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
+    e = (cd * e0 - sd * e1, sd * e0 + cd * e1, R[2, 0] * u[0] + R[2, 1] * u[1] + R[2, 2] * u[2])
+    for i in range(3):
+        hs[J_ESUM + i] += e[i]
+        hs[J_ESQ + i] += e[i] * e[i]
+    if hs[J_WIN_T] < hc[D_CAND_S]:
+        return DISTURBED
+    n = hs[J_WIN_N]
+    tol = hc[D_CAND_STD_REL] * b
+    flag = DISTURBED
+    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    std_body = _window_std(hs, J_HSUM, J_HSQ)
+    std_room = _window_std(hs, J_ESUM, J_ESQ)
+    if (hc[D_CAND_ROT] > 0.0 and hs[J_WIN_ROT] >= hc[D_CAND_ROT] and std_body <= tol
+            and std_body <= 0.5 * std_room):
+        # a new hard-iron offset: the rest of the field turns with the sensor as the reference
+        # does, and far more steadily than a disturbance fixed in the room would
+        for i in range(3):
+            mu = hs[J_HSUM + i] / n
+            hs[J_X + XH + i] = mu
+            var = max(hs[J_HSQ + i] / n - mu * mu, 0.0)
+            for j in range(NX):
+                P[XH + i, j] = 0.0
+                P[j, XH + i] = 0.0
+            P[XH + i, XH + i] = var + P[XD, XD] * b * b
+        flag = HARD_IRON
+    elif hc[D_NEW_FIELD_S] > 0.0 and hs[J_DIST_T] >= hc[D_NEW_FIELD_S] and std_room <= tol:
+        # a new local field that stays put in the navigation frame: it becomes the reference
+        for i in range(3):
+            hs[J_MREF + i] = hs[J_ESUM + i] / n
+        hs[J_HOME] = 0.0
+        flag = NEW_FIELD
+    if flag != DISTURBED:
+        hs[J_NACC] += 1.0
+        hs[J_DIST_T] = 0.0
+    _clear_window(hs)
+    return flag
+
+
+@njit(**_NB)
+def absolute(hs, q, decl, out_q):
+    """out_q = Rz(delta - decl) q: the absolute orientation (z up, y true north with decl)."""
+    a = 0.5 * (hs[J_X + XD] - decl)
+    cw, sz = math.cos(a), math.sin(a)
+    out_q[0] = cw * q[0] - sz * q[3]
+    out_q[1] = cw * q[1] - sz * q[2]
+    out_q[2] = cw * q[2] + sz * q[1]
+    out_q[3] = cw * q[3] + sz * q[0]
+    if out_q[0] < 0.0:
+        for i in range(4):
+            out_q[i] = -out_q[i]
+
+
+@njit(**_NB)
+def run_batch(hs, hc, q, mag, h, decl, out_q, out_delta, out_std, out_flag):
+    """Every sample through :func:`step`; writes the absolute quaternion, delta, its std and the flag."""
+    for k in range(q.shape[0]):
+        out_flag[k] = step(hs, hc, q[k], mag[k], h[k])
+        absolute(hs, q[k], decl, out_q[k])
+        out_delta[k] = hs[J_X + XD]
+        out_std[k] = math.sqrt(max(hs[J_P], 0.0))  # P[XD, XD]

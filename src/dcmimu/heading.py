@@ -1,0 +1,223 @@
+"""Absolute heading from a magnetometer: a separate filter after the DCM filter.
+
+The DCM filter estimates tilt and gyroscope bias and integrates a relative yaw. The heading
+filter here reads its output orientation ``q_rel`` and the magnetometer, and estimates the
+heading offset delta that makes it absolute: ``q_abs = Rz(delta - declination) ⊗ q_rel``,
+sensor → ENU (x east, y north, z up). It never writes to the DCM filter: a magnetometer that
+fails can only spoil the heading, never roll, pitch or the bias (the paper's design rule).
+
+How it works (``docs/equations.md`` §Heading has the equations):
+
+- delta and a hard-iron offset h (sensor frame) are the states of a small Kalman filter; the
+  field measured is modelled as the reference field turned into the sensor frame, plus h;
+- the reference field (its horizontal and vertical parts) is taken from the first sample and
+  then learnt slowly from undisturbed samples; its direction defines magnetic north;
+- every sample is tested before it is used: the size and dip of the field against the
+  reference's, and the innovation against its covariance. A disturbed sample is left out and
+  the heading is carried by the bias-corrected gyroscope alone;
+- a disturbance that turns with the sensor (a magnet or steel fixed to it) is recognised and
+  becomes the new hard-iron offset; a disturbance that stays put in the room for long enough
+  becomes the new reference field.
+
+:func:`run` is the batch form; :class:`dcmimu.DCMIMU` runs the same compiled step per sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from dcmimu._kernels import heading as _hk
+from dcmimu.errors import InputError
+
+#: Status of the magnetometer per sample (``Result.mag_status``).
+MAG_USED, MAG_DISTURBED, MAG_MISSING, MAG_HARD_IRON, MAG_NEW_FIELD = (
+    _hk.USED, _hk.DISTURBED, _hk.NO_MAG, _hk.HARD_IRON, _hk.NEW_FIELD)
+
+
+@dataclass(frozen=True)
+class HeadingParams:
+    """Parameters of the heading filter. Field sizes are fractions of the reference field's
+    magnitude, so they hold for any unit (µT, gauss, counts).
+
+    Attributes
+    ----------
+    declination : float
+        Magnetic declination, rad, positive east: the heading is then relative to true north.
+    noise_rel : float
+        Noise of one sample on each axis, fraction of the field (0.03: 1.3 µT of 45 µT). It
+        sets the innovation test.
+    noise_density_rel : float
+        Noise density of each axis used by the update, fraction of the field per √Hz: one
+        sample's variance is (noise_density_rel·|B|)²/dt, so the heading follows the
+        magnetometer equally fast at any sampling rate. Its errors are mostly slow (iron
+        left after calibration, the room's field varying from place to place), which this
+        weights as they deserve, far below what white noise would earn.
+    heading_noise : float
+        Random walk of the heading offset, rad/√s: how fast the gyroscope's heading drifts.
+        With the other defaults the heading follows the magnetometer with a time constant
+        of about 10 s.
+    rate_std : float
+        Prior standard deviation of the heading's drift rate, rad/s: what the DCM filter
+        leaves of the gyroscope's bias about the vertical, which the magnetometer can then
+        learn (the DCM filter sees that component only at rest). 0 = no drift-rate state.
+    rate_noise : float
+        Random walk of that drift rate, rad/s/√s.
+    hard_iron_std_rel, hard_iron_noise_rel : float
+        Prior standard deviation and random walk (per √s) of the hard-iron offset, fractions
+        of the field. 0 (default): the magnetometer is taken as calibrated (``dcmimu
+        calibrate mag``) and h changes only when a fixed disturbance is recognised; learning
+        it all the time trades heading for offset whenever the sensor turns little.
+    norm_tol : float
+        A sample is disturbed when |B| differs from the reference by more than this fraction.
+    dip_tol : float
+        ... or when its dip differs from the reference's by more than this, rad.
+    gate : float
+        ... or when its innovation is farther than this many standard deviations
+        (Mahalanobis distance, 3 axes); 0 turns the test off.
+    candidate_s : float
+        Length of the windows over which a disturbance is examined, s.
+    candidate_std_rel : float
+        A disturbance is explained when its candidate varies by less than this (std per axis,
+        fraction of the field) over a window.
+    candidate_turn : float
+        Least rotation of the sensor within a window before a disturbance that turns with it
+        counts as a new hard-iron offset, rad (at rest the two kinds look alike); 0 = never.
+    new_field_s : float
+        Disturbance lasting this long (s) whose field stays put in the room becomes the new
+        reference field, its direction taken from the heading carried so far; 0 = never
+        (default: a magnet passed slowly looks like a new field, and the true north would be
+        lost for good; a moderately different local field passes the tests anyway and is learnt).
+    ref_tau_s : float
+        Time constant for learning the reference's horizontal and vertical parts, s; 0 = keep
+        the first sample's.
+    """
+
+    declination: float = 0.0
+    noise_rel: float = 0.03
+    noise_density_rel: float = 0.00177
+    heading_noise: float = 0.0005
+    rate_std: float = 0.0
+    rate_noise: float = 1e-4
+    hard_iron_std_rel: float = 0.0
+    hard_iron_noise_rel: float = 0.0
+    norm_tol: float = 0.05
+    dip_tol: float = math.radians(5.0)
+    gate: float = 4.0
+    candidate_s: float = 2.0
+    candidate_std_rel: float = 0.06
+    candidate_turn: float = math.radians(30.0)
+    new_field_s: float = 0.0
+    ref_tau_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f"HeadingParams.{f.name} must be a finite number, got {v!r}")
+            if f.name == "declination":
+                if abs(v) > math.pi:
+                    raise InputError(f"HeadingParams.declination must be within ±π rad, got {v!r} "
+                                     "(it is in radians: math.radians(deg))")
+            elif v < 0 or v > 1e6:
+                raise InputError(f"HeadingParams.{f.name} must be between 0 and 1e6, got {v!r}")
+        for name in ("noise_rel", "noise_density_rel"):
+            if getattr(self, name) <= 0:
+                raise InputError(f"HeadingParams.{name} must be > 0")
+
+    def to_array(self) -> np.ndarray:
+        """The kernel's configuration vector."""
+        by_slot = {"SIGMA_REL": self.noise_rel, "DENSITY_REL": self.noise_density_rel,
+                   "Q_DELTA": self.heading_noise, "BETA_STD0": self.rate_std, "Q_BETA": self.rate_noise, "Q_H_REL": self.hard_iron_noise_rel,
+                   "H_STD0_REL": self.hard_iron_std_rel, "NORM_TOL": self.norm_tol, "DIP_TOL": self.dip_tol,
+                   "GATE2": self.gate ** 2, "CAND_S": self.candidate_s, "CAND_STD_REL": self.candidate_std_rel,
+                   "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s}
+        return np.array([float(by_slot[row[0]]) for row in _hk.HCONFIG])
+
+
+@dataclass(frozen=True)
+class HeadingRun:
+    """The heading filter over a recording: absolute quaternions and what went into them."""
+
+    quat: np.ndarray        #: (N, 4) w, x, y, z, sensor → ENU (true north with the declination)
+    offset: np.ndarray      #: (N,) delta - declination: absolute yaw = relative yaw + offset, rad
+    heading_std: np.ndarray  #: (N,) standard deviation of the heading, rad
+    status: np.ndarray      #: (N,) int8 MAG_* per sample
+    state: np.ndarray       #: the kernel state after the last sample
+
+
+def as_mag(mag, n: int) -> np.ndarray:
+    """The magnetometer as an (n, 3) float64 array (rows of NaN = no sample), or InputError."""
+    if np.iscomplexobj(mag):
+        raise InputError("mag must be real numbers, got complex values")
+    try:
+        m = np.ascontiguousarray(mag, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError("mag must be an N×3 array of numbers") from None
+    if m.ndim != 2 or m.shape[1] != 3:
+        raise InputError(f"mag must be N×3 (one row per gyroscope sample), got shape {m.shape}")
+    if m.shape[0] != n:
+        raise InputError(f"mag has {m.shape[0]} rows but the gyroscope {n}: give one row per IMU sample, "
+                         "NaN where there is no magnetometer sample (dcmimu.io aligns slower magnetometers)")
+    m = m.copy()
+    m[~np.isfinite(m).all(axis=1)] = np.nan
+    size = np.linalg.norm(m, axis=1)
+    if np.nanmax(size, initial=0.0) > 1e9:
+        raise InputError(f"mag reaches {np.nanmax(size):.3g}: no magnetometer reads that (wrong column?)")
+    good = np.isfinite(size) & (size > 0)
+    if not good.any():
+        raise InputError("mag has no finite, non-zero sample: nothing to take a heading from")
+    m[~good] = np.nan
+    return m
+
+
+def run(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[HeadingParams] = None,
+        state: Optional[np.ndarray] = None) -> HeadingRun:
+    """The heading filter over a whole recording.
+
+    Parameters
+    ----------
+    q_rel : (N, 4) ndarray
+        The DCM filter's orientations (``Result.quat`` without a magnetometer).
+    mag : (N, 3) ndarray
+        Magnetometer, sensor frame, any unit; NaN rows where there is no sample.
+    dt : (N,) ndarray
+        Sample periods, s.
+    params : HeadingParams, optional
+    state : ndarray, optional
+        A kernel state to continue from (``HeadingRun.state``).
+    """
+    params = params or HeadingParams()
+    n = q_rel.shape[0]
+    hs = np.zeros(_hk.HST_LEN) if state is None else np.array(state, dtype=np.float64)
+    out_q = np.empty((n, 4))
+    delta = np.empty(n)
+    std = np.empty(n)
+    status = np.empty(n, dtype=np.int8)
+    _hk.run_batch(hs, params.to_array(), np.ascontiguousarray(q_rel), mag, np.ascontiguousarray(dt),
+                  params.declination, out_q, delta, std, status)
+    return HeadingRun(out_q, delta - params.declination, std, status, hs)
+
+
+def smooth(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[HeadingParams] = None) -> HeadingRun:
+    """Offline heading: the filter run forward and backward in time, the two offsets combined
+    by their variances (a two-filter smoother). A disturbed stretch is filled from both sides."""
+    params = params or HeadingParams()
+    fw = run(q_rel, mag, dt, params)
+    bw = run(q_rel[::-1], mag[::-1], dt[::-1], params)
+    vf, vb = fw.heading_std ** 2, bw.heading_std[::-1] ** 2
+    df, db = fw.offset, bw.offset[::-1]
+    diff = np.angle(np.exp(1j * (db - df)))  # the backward offset relative to the forward one, wrapped
+    w = vf / np.maximum(vf + vb, 1e-300)
+    off = df + w * diff
+    std = np.sqrt(vf * vb / np.maximum(vf + vb, 1e-300))
+    from dcmimu.orientation import quat_about_z, quat_mul
+
+    q = quat_mul(quat_about_z(off), q_rel)
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    status = np.where(fw.status == MAG_USED, fw.status, bw.status[::-1]).astype(np.int8)
+    return HeadingRun(q, off, std, status, fw.state)

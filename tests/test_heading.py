@@ -1,0 +1,213 @@
+"""The heading filter (dcmimu.heading): absolute heading from a magnetometer, on simulated
+recordings with known truth and on BROAD's magnetic trial."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from dcmimu import DCMIMU, InputError, estimate
+from dcmimu import heading as H
+from dcmimu._kernels import heading as HK
+from dcmimu.experiments.metrics import error_angles, rmse
+from dcmimu.orientation import quat_about_z, quat_mul
+from dcmimu.simulate import platform_recording
+from dcmimu.simulate.magnetic import AttachedMagnet, StationaryMagnet, measure_mag
+
+from conftest import broad_trial
+
+
+def turned(sim, yaw_rad=0.9):
+    """The same recording with the room turned about the vertical: the sensor starts facing
+    yaw_rad, not east (the gyroscope and accelerometer read the same)."""
+    truth = dataclasses.replace(sim.truth, quat=quat_mul(quat_about_z(yaw_rad), sim.truth.quat))
+    return dataclasses.replace(sim, truth=truth)
+
+
+@pytest.fixture(scope="module")
+def hand():
+    """A handheld recording (industrial grade, 100 Hz, 120 s) and its clean magnetometer."""
+    sim = turned(platform_recording("handheld", 100.0, "industrial", seed=1))
+    return sim, measure_mag(sim.truth, seed=2)
+
+
+def heading_err_deg(res, sim):
+    return np.degrees(error_angles(res.quat, sim.quat[:len(res.quat)], None, "none")["heading"])
+
+
+def test_the_magnetometer_never_touches_tilt_or_bias(hand):
+    sim, mr = hand
+    a = estimate(sim.gyr, sim.acc, t=sim.t)
+    b = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    for name in ("roll", "pitch", "bias", "dcm", "bias_std", "acc_ng"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    # BROAD's inclination error, per sample (rad; its arccos near 1 magnifies rounding) and as RMSE (deg)
+    ia = error_angles(a.quat, sim.quat, None, "first")["inclination"]
+    ib = error_angles(b.quat, sim.quat, None, "none")["inclination"]
+    assert np.max(np.abs(ia - ib)) < 1e-9
+    assert abs(rmse(a.quat, sim.quat).inclination - rmse(b.quat, sim.quat, remove_heading="none").inclination) < 1e-9
+
+
+def test_absolute_heading_on_a_clean_field(hand):
+    sim, mr = hand
+    res = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    e = heading_err_deg(res, sim)
+    assert np.sqrt(np.mean(e[sim.t > 10] ** 2)) < 0.5       # no offset removed: absolute
+    without = estimate(sim.gyr, sim.acc, t=sim.t)
+    assert np.sqrt(np.mean(heading_err_deg(without, sim)[sim.t > 10] ** 2)) > 20  # relative yaw starts at 0
+    assert (res.mag_status == H.MAG_USED).mean() > 0.95
+    assert res.heading_std.shape == (len(sim.t),) and np.all(res.heading_std > 0)
+    # yaw is the quaternion's yaw
+    from dcmimu.orientation import euler_from_quat
+    d = np.angle(np.exp(1j * (euler_from_quat(res.quat)[:, 2] - res.yaw)))
+    assert np.max(np.abs(d)) < 1e-9
+
+
+def test_declination_turns_the_heading_by_exactly_that(hand):
+    sim, mr = hand
+    a = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    b = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(declination=math.radians(7.0)))
+    d = np.degrees(np.angle(np.exp(1j * (a.yaw - b.yaw))))
+    np.testing.assert_allclose(d, 7.0, atol=1e-9)
+
+
+def test_streaming_equals_batch_with_a_slower_magnetometer(hand):
+    sim, _ = hand
+    mr = measure_mag(sim.truth, every=4, seed=3)  # a 25 Hz magnetometer beside a 100 Hz IMU
+    n = 3000
+    res = estimate(sim.gyr[:n], sim.acc[:n], t=sim.t[:n], mag=mr.mag[:n])
+    f = DCMIMU()
+    q = np.empty((n, 4))
+    st = np.empty(n)
+    for k in range(n):
+        m = mr.mag[k]
+        f.update(sim.gyr[k], sim.acc[k], res.dt[k], None if np.isnan(m[0]) else m)
+        q[k] = f.quat
+        st[k] = f.heading_std
+    np.testing.assert_array_equal(q, res.quat)
+    np.testing.assert_array_equal(st, res.heading_std)
+    assert (res.mag_status == H.MAG_MISSING).mean() > 0.7
+    assert np.sqrt(np.mean(heading_err_deg(res, sim)[1000:n] ** 2)) < 0.6
+
+
+def test_the_covariance_stays_symmetric_and_positive(hand):
+    sim, mr = hand
+    r = estimate(sim.gyr, sim.acc, t=sim.t)
+    hr = H.run(r.quat, mr.mag, r.dt, H.HeadingParams(rate_std=0.01, hard_iron_std_rel=0.02,
+                                                     hard_iron_noise_rel=1e-3))
+    P = hr.state[HK.J_P:HK.J_P + 25].reshape(5, 5)
+    np.testing.assert_allclose(P, P.T, atol=1e-15)
+    assert np.linalg.eigvalsh(P).min() > 0
+
+
+def _magnet_pass(sim, **kw):
+    s = sim.t[-1] / 3
+    mr = measure_mag(sim.truth, disturbances=[StationaryMagnet(s, 30.0)], seed=2)
+    res = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(**kw))
+    e = heading_err_deg(res, sim)
+    during = (sim.t >= s) & (sim.t <= s + 30)
+    after = sim.t >= s + 40
+    return e[during].max(), e[after].max(), res
+
+
+def test_a_magnet_passed_is_rejected_and_the_heading_comes_back(hand):
+    sim, _ = hand
+    during, after, res = _magnet_pass(sim)
+    assert during < 6.0          # measured 4.4 (VQF 2.1.2 on the same run: 9.3)
+    assert after < 1.0           # measured 0.8 (VQF: 2.5)
+    assert (res.mag_status == H.MAG_DISTURBED).any()
+    # mutation: without the disturbance tests the magnet drags the heading along
+    during_off, _, _ = _magnet_pass(sim, norm_tol=1e6, dip_tol=math.pi, gate=0.0)
+    assert during_off > 3 * during
+
+
+def test_a_magnet_attached_becomes_hard_iron():
+    sim = turned(platform_recording("handheld", 100.0, "industrial", seed=1))
+    s = sim.t[-1] / 3
+    mr = measure_mag(sim.truth, disturbances=[AttachedMagnet(s, s + 30)], seed=2)
+    res = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    assert (res.mag_status == H.MAG_HARD_IRON).sum() >= 2     # taken on, and off again
+    e = heading_err_deg(res, sim)
+    assert e[(sim.t > s + 5) & (sim.t < s + 30)].max() < 1.0
+    # mutation: without the hard-iron candidate the magnet's 30 s are all disturbed
+    off = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(candidate_turn=0.0))
+    inside = (sim.t > s + 5) & (sim.t < s + 30)
+    assert (off.mag_status[inside] == H.MAG_DISTURBED).mean() > 0.9
+    assert (res.mag_status[inside] == H.MAG_USED).mean() > 0.9
+
+
+def _after_a_gap(sim, mr, **kw):
+    """The heading filter fed a relative yaw that drifts by 18° while the magnetometer is out
+    for 60 s (a gyroscope left alone), errors in degrees."""
+    r = estimate(sim.gyr, sim.acc, t=sim.t)
+    drift = np.radians(18.0) * np.clip((sim.t - 30) / 60, 0, 1)
+    q_rel = quat_mul(quat_about_z(drift), r.quat)
+    mag = mr.mag.copy()
+    mag[(sim.t > 30) & (sim.t < 90)] = np.nan
+    hr = H.run(q_rel, mag, r.dt, H.HeadingParams(**kw))
+    return np.degrees(error_angles(hr.quat, sim.quat, None, "none")["heading"])
+
+
+def test_heading_recovers_after_a_long_gap_with_a_drifting_gyroscope(hand):
+    sim, mr = hand
+    e = _after_a_gap(sim, mr)
+    assert e[(sim.t > 85) & (sim.t < 90)].max() > 15   # the gyroscope drifted while alone
+    assert e[sim.t > 100].max() < 1.0                  # and within 10 s the magnetometer brought it back
+    # mutation: without the recovery only the samples that slip through the gate pull the
+    # heading back, with the filter's slow time constant
+    slow = _after_a_gap(sim, mr, candidate_std_rel=0.0)
+    assert slow[(sim.t > 100) & (sim.t < 101)].min() > 1.2
+
+
+def test_the_smoother_fills_a_disturbance_from_both_sides(hand):
+    sim, _ = hand
+    s = sim.t[-1] / 3
+    mr = measure_mag(sim.truth, disturbances=[StationaryMagnet(s, 30.0)], seed=2)
+    fw = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    sm = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, smooth=True)
+    ef, es = heading_err_deg(fw, sim), heading_err_deg(sm, sim)
+    during = (sim.t >= s) & (sim.t <= s + 30)
+    assert np.sqrt(np.mean(es[during] ** 2)) < np.sqrt(np.mean(ef[during] ** 2))
+    np.testing.assert_array_equal(sm.roll, estimate(sim.gyr, sim.acc, t=sim.t, smooth=True).roll)
+
+
+def test_bad_magnetometer_input_is_refused_in_one_line(hand):
+    sim, mr = hand
+    with pytest.raises(InputError, match="one row per IMU sample"):
+        estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag[:-5])
+    with pytest.raises(InputError, match="N×3"):
+        estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag[:, :2])
+    with pytest.raises(InputError, match="no finite"):
+        estimate(sim.gyr, sim.acc, t=sim.t, mag=np.full_like(mr.mag, np.nan))
+    with pytest.raises(InputError, match="no mag"):
+        estimate(sim.gyr, sim.acc, t=sim.t, heading=H.HeadingParams())
+    with pytest.raises(InputError, match="declination"):
+        H.HeadingParams(declination=7.0)
+    with pytest.raises(InputError, match="noise_rel"):
+        H.HeadingParams(noise_rel=0.0)
+    with pytest.raises(InputError, match="mag"):
+        DCMIMU().update([0, 0, 0], [0, 0, 9.8], 0.01, mag=[1, 2])
+
+
+def test_parts_continue_exactly(hand):
+    sim, mr = hand
+    whole = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    k = 4000
+    a = estimate(sim.gyr[:k], sim.acc[:k], t=sim.t[:k], mag=mr.mag[:k])
+    b = estimate(sim.gyr[k:], sim.acc[k:], t=sim.t[k:], mag=mr.mag[k:], state=a.state)
+    np.testing.assert_array_equal(np.vstack([a.quat, b.quat]), whole.quat)
+    with pytest.raises(InputError, match="pass mag"):
+        estimate(sim.gyr[k:], sim.acc[k:], t=sim.t[k:], state=a.state)
+
+
+def test_broad_attached_magnet_trial():
+    g, a, rate, q, mv = broad_trial("32_disturbed_attached_magnet_1cm")
+    import h5py
+    from conftest import BROAD
+    with h5py.File(BROAD / "32_disturbed_attached_magnet_1cm.hdf5") as f:
+        m = f["imu_mag"][:]
+    res = estimate(g, a, rate=rate, mag=m)
+    e = rmse(res.quat, q, mv, remove_heading="none")
+    assert e.total < 2.0        # measured 1.42; VQF 2.1.2 9D online 7.67
+    assert (res.mag_status == H.MAG_HARD_IRON).sum() >= 2
