@@ -51,6 +51,9 @@ class Options:
     quat_order: str = "wxyz"
     delimiter: Optional[str] = None
     skip_rows: int = 0
+    mag: Optional[bool] = None      # None: use the magnetometer when the file has one; False: never; True: required
+    mag_unit: Optional[str] = None  # None: the header's, else µT
+    declination_deg: float = 0.0    # magnetic declination, degrees east (heading to true north)
 
     def digest(self) -> str:
         d = dataclasses.asdict(self)
@@ -83,9 +86,17 @@ STREAM_BYTES = int(os.environ.get("DCMIMU_STREAM_BYTES", 256 * 2**20))
 def _summary(res, rec) -> dict:
     dt = np.asarray(res.dt)
     med = float(np.median(dt))
-    return dict(samples=len(res), duration_s=float(rec.duration()), rate_hz=1.0 / med, jitter=float(np.std(dt) / med),
-                gyr_skipped=int(len(res.skipped)), acc_missing=int(len(res.predict_only)),
-                restarted=int(len(res.restarted)), gyr_scale=res.gyr_scale)
+    out = dict(samples=len(res), duration_s=float(rec.duration()), rate_hz=1.0 / med, jitter=float(np.std(dt) / med),
+               gyr_skipped=int(len(res.skipped)), acc_missing=int(len(res.predict_only)),
+               restarted=int(len(res.restarted)), gyr_scale=res.gyr_scale)
+    if res.mag_status is not None:
+        from dcmimu import heading
+
+        st = res.mag_status
+        have = st != heading.MAG_MISSING
+        out.update(mag_samples=int(have.sum()), mag_disturbed=int((st == heading.MAG_DISTURBED).sum()),
+                   mag_hard_iron=int((st == heading.MAG_HARD_IRON).sum()))
+    return out
 
 
 def _streams(path, output, options: "Options", allow: bool) -> bool:
@@ -93,6 +104,7 @@ def _streams(path, output, options: "Options", allow: bool) -> bool:
 
     p = pathlib.Path(path)
     return (allow and output is not None and not str(output).lower().endswith(".parquet") and not options.smooth
+            and options.mag is not True
             and not options.calibration and p.is_file() and p.suffix.lower() in (".csv", ".txt", "")
             and p.stat().st_size > STREAM_BYTES and stream.available())
 
@@ -124,8 +136,14 @@ def process_file(path, output: Optional[str], options: Options = Options(),
         warnings.simplefilter("always", DcmimuWarning)
         rec = read(path, columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
                    acc_unit=options.acc_unit, time_unit=options.time_unit, rate=options.rate, topic=options.topic,
-                   delimiter=options.delimiter, skip_rows=options.skip_rows)
-        gyr, acc = rec.gyr, rec.acc
+                   delimiter=options.delimiter, skip_rows=options.skip_rows, mag_unit=options.mag_unit)
+        gyr, acc, mag = rec.gyr, rec.acc, rec.mag
+        if options.mag is False:
+            mag = None
+        elif options.mag and mag is None:
+            raise InputError(f"{path}: --mag was asked for, but this file has no magnetometer (CSV: mx, my, mz "
+                             "columns; BROAD: imu_mag; ULog: vehicle_magnetometer or sensor_mag; ROS: one "
+                             "sensor_msgs/MagneticField topic)")
         if options.calibration:
             from dcmimu import calibration
 
@@ -137,14 +155,23 @@ def process_file(path, output: Optional[str], options: Options = Options(),
                 raise InputError(f"{path}: no temperature column, but {options.calibration} depends on temperature; "
                                  "log the IMU temperature (a temp column) or use a calibration without slopes")
             gyr, acc = cal.apply(gyr, acc, temp)
+            if mag is not None and cal.mag is not None:
+                mag = cal.apply_mag(mag)
+        heading = None
+        if mag is not None:
+            import math
+
+            from dcmimu.heading import HeadingParams
+
+            heading = HeadingParams(declination=math.radians(options.declination_deg))
         res = estimate(gyr, acc, params=params, init=options.init, smooth=options.smooth, progress=progress,
-                       **rec.timing())
+                       mag=mag, heading=heading, **rec.timing())
         err = None
         if rec.ref_quat is not None and rec.movement is not None:
             from dcmimu.experiments.metrics import rmse
 
             try:
-                err = rmse(res.quat, rec.ref_quat, rec.movement)
+                err = rmse(res.quat, rec.ref_quat, rec.movement, remove_heading="none" if mag is not None else "first")
             except ValueError:
                 err = None
         if output:

@@ -106,8 +106,23 @@ def _flush(caught) -> None:
     caught.clear()
 
 
+def _mag_options(f):
+    """How the magnetometer is used (run, batch)."""
+    for opt in reversed([
+            click.option("--mag/--no-mag", "mag", default=None,
+                         help="Use the file's magnetometer for an absolute heading (default: when the file has "
+                              "one), or never; --mag makes one required."),
+            click.option("--mag-unit", type=click.Choice(["uT", "gauss", "nT", "mT", "T"]), default=None,
+                         help="Unit of the magnetometer columns mx, my, mz (default: the header's, else uT)."),
+            click.option("--declination", "declination_deg", type=click.FloatRange(-180, 180), default=0.0,
+                         show_default=True,
+                         help="Magnetic declination in degrees, east positive: the heading is then to true north.")]):
+        f = opt(f)
+    return f
+
+
 def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file, smooth,
-             frame, quat_order, delimiter=None, skip_rows=0):
+             frame, quat_order, delimiter=None, skip_rows=0, mag=None, mag_unit=None, declination_deg=0.0):
     """The per-file options of `run` and `batch`, validated."""
     from dcmimu.batch import Options
     from dcmimu.params import Params
@@ -127,7 +142,8 @@ def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, par
     cols = tuple(c.strip() for c in columns.split(",")) if columns else None
     return Options(columns=cols, gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate, topic=topic,
                    params=params.to_dict(), init=init, calibration=cal_file, smooth=smooth, frame=frame,
-                   quat_order=quat_order, delimiter=delimiter, skip_rows=skip_rows)
+                   quat_order=quat_order, delimiter=delimiter, skip_rows=skip_rows, mag=mag, mag_unit=mag_unit,
+                   declination_deg=float(declination_deg))
 
 
 def _dask_client(address: str):
@@ -222,16 +238,22 @@ def main(ctx: click.Context) -> None:
               help="Output frame (docs/conventions.md): enu (z up, FLU body), nwu, or ned (z down, FRD body).")
 @click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True,
               help="Quaternion column order in the output.")
+@_mag_options
 @click.option("--plot", type=OutFile(plot=True), help="Draw angles and biases into this figure (.png, .pdf, .svg).")
 def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, g0, paper, params_file, init, cal_file,
-        smooth, topic, frame, quat_order, plot) -> None:
-    """Estimate attitude and gyro biases for one recording INPUT."""
+        smooth, topic, frame, quat_order, mag, mag_unit, declination_deg, plot) -> None:
+    """Estimate attitude and gyro biases for one recording INPUT.
+
+    With a magnetometer in the file (CSV mx,my,mz; BROAD imu_mag; ULog; ROS MagneticField)
+    the heading is absolute (yaw 0 = x east, 90 = north); a separate heading filter uses it,
+    so roll, pitch and the biases are the same as without it.
+    """
     from dcmimu.batch import process_file
     from dcmimu.io import write_csv
 
     with _user_errors():
         opts = _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file,
-                        smooth, frame, quat_order, delimiter, skip_rows)
+                        smooth, frame, quat_order, delimiter, skip_rows, mag, mag_unit, declination_deg)
         cb, close = _lazy_progress("filtering")
         try:
             fr = process_file(input, None if output == "-" else output, opts, progress=cb, allow_stream=not plot)
@@ -246,10 +268,18 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
                    + (f", {n_pred} without accelerometer update" if n_pred else "")
                    + (f", the filter restarted {n_rst} times (non-finite state)" if n_rst else "")
                    + (" (streamed in chunks)" if res is None else ""), err=True)
+        if "mag_samples" in sm:
+            click.echo(f"magnetometer: {sm['mag_samples']} samples for an absolute heading (ENU"
+                       + (f", declination {opts.declination_deg:+g} deg" if opts.declination_deg else ", magnetic north")
+                       + f"), {sm['mag_disturbed']} of them left out as disturbed"
+                       + (f"; a fixed disturbance was taken as new hard iron {sm['mag_hard_iron']} times"
+                          if sm["mag_hard_iron"] else "") + " (--no-mag: relative yaw)", err=True)
         if fr.errors is not None:
             e = fr.errors
             click.echo(f"error vs reference over the movement phase: inclination {e.inclination:.2f} deg, "
-                       f"heading {e.heading:.2f} deg (RMSE)", err=True)
+                       f"heading {e.heading:.2f} deg (RMSE" + (", absolute" if "mag_samples" in sm else
+                                                              ", after removing its offset at the start")
+                       + ")", err=True)
         if sm.get("gyr_scale") is not None:
             click.echo("gyro scale-factor error estimate [%, + = reads high]: "
                        + ", ".join(f"{100 * v:+.2f}" for v in sm["gyr_scale"]), err=True)
@@ -288,6 +318,9 @@ def demo(plot) -> None:
         click.echo(f"  {'parameters':<12}{'inclination':>14}{'heading':>10}   (RMSE, deg, movement phase)")
         for name, e in d.errors.items():
             click.echo(f"  {name:<12}{e.inclination:>14.2f}{e.heading:>10.2f}")
+        if "default+mag" in d.errors:
+            click.echo("  (default+mag: absolute heading from the magnetometer, no offset removed; the others'\n"
+                       "   relative yaw is compared after removing its offset at the first moving sample)")
         res = d.results["default"]
         import numpy as np
 
@@ -590,6 +623,7 @@ Examples:
   dcmimu calibrate gyro still.csv --static --base cal.json -o cal.json
   dcmimu calibrate temperature cold.json warm.json -o cal.json  # strategy (a)
   dcmimu calibrate temperature warmup_*.csv --base cal.json -o cal.json  # strategy (b)
+  dcmimu calibrate mag turning.csv --base cal.json -o cal.json --plot mag.png
   dcmimu run log.csv --calibration cal.json
 \b
 Recording the data: accel - hold the IMU still for ~10 s with each axis up and down (six
@@ -623,7 +657,8 @@ def _units_options(f):
 
 @main.group(epilog=EXAMPLES_CAL)
 def calibrate() -> None:
-    """Calibrate the accelerometer and gyroscope (the paper's 24-parameter model)."""
+    """Calibrate the accelerometer and gyroscope (the paper's 24-parameter model) and the
+    magnetometer (hard and soft iron)."""
 
 
 def _base(path):
@@ -686,6 +721,45 @@ def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, 
                            f"{math.degrees(fit.rms[i]):>13.4f}{fit.used[i]:>9}")
         calibration.save(rep.calibration, output)
         click.echo(f"wrote {output}", err=True)
+
+@calibrate.command("mag", epilog=EXAMPLES_CAL)
+@click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False))
+@click.option("--mag-unit", type=click.Choice(["uT", "gauss", "nT", "mT", "T"]), default=None,
+              help="Unit of the magnetometer columns (default: the header's, else uT).")
+@click.option("--topic", help="ULog message or ROS topic of the IMU (the magnetometer is found beside it).")
+@click.option("--rate", type=float, help="Sampling rate, Hz (files without a time column).")
+@click.option("--base", type=click.Path(dir_okay=False),
+              help="Start from this calibration file: the parts not fitted are kept.")
+@click.option("-o", "--output", type=OutFile(), required=True, help="Calibration file (JSON) to write.")
+@click.option("--plot", type=OutFile(plot=True), help="Draw the samples before and after the fit here.")
+def calibrate_mag(inputs, mag_unit, topic, rate, base, output, plot) -> None:
+    """Magnetometer hard and soft iron (ellipsoid fit) from INPUTS that turn the sensor
+    slowly through every orientation, away from iron and magnets.
+
+    `dcmimu run --calibration FILE` then applies it before the heading filter.
+    """
+    from dcmimu import calibration
+    from dcmimu.calibration import workflows
+
+    with _user_errors():
+        recs = _read_many(inputs, dict(mag_unit=mag_unit, topic=topic, rate=rate))
+        rep = workflows.magnetometer(recs, base=_base(base))
+        fit, mc = rep.fit, rep.fit.calibration
+        calibration.save(rep.calibration, output)
+        click.echo(f"{fit.samples} magnetometer samples; direction coverage {fit.coverage:.3f} "
+                   f"(1/3 = every direction alike)" + ("; too little for soft iron: hard iron only" if fit.hard_iron_only
+                                                       else ""))
+        click.echo("  hard iron [uT]: " + ", ".join(f"{v:+.2f}" for v in mc.hard_iron))
+        click.echo("  soft iron:      " + "  ".join("[" + ", ".join(f"{v:.4f}" for v in row) + "]" for row in mc.soft_iron))
+        click.echo(f"  field {mc.field_uT:.2f} uT; spread of |B| {100 * fit.spread_before:.2f} % before, "
+                   f"{100 * fit.spread_after:.2f} % after")
+        if plot:
+            from dcmimu.experiments.plots import plot_mag_fit
+
+            plot_mag_fit(rep.samples, mc, plot)
+            click.echo(f"wrote {plot}", err=True)
+        click.echo(f"wrote {output}", err=True)
+
 
 @calibrate.command("temperature", epilog=EXAMPLES_CAL)
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False))
@@ -751,9 +825,10 @@ options); --force redoes them. Results are identical to `dcmimu run` file by fil
 @click.option("--smooth", is_flag=True, help="Offline RTS smoother.")
 @click.option("--frame", type=click.Choice(["enu", "nwu", "ned"]), default="enu", show_default=True)
 @click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True)
+@_mag_options
 def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
           rate, topic, g0,
-          paper, params_file, init, cal_file, smooth, frame, quat_order) -> None:
+          paper, params_file, init, cal_file, smooth, frame, quat_order, mag, mag_unit, declination_deg) -> None:
     """Run the estimator over many recordings (globs accepted), locally or on Dask."""
     from tqdm import tqdm
 
@@ -763,7 +838,7 @@ def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_un
         if jobs < 1:
             raise InputError("--jobs must be at least 1")
         opts = _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file,
-                        smooth, frame, quat_order, delimiter, skip_rows)
+                        smooth, frame, quat_order, delimiter, skip_rows, mag, mag_unit, declination_deg)
         paths = bt.expand(inputs)
         client = _dask_client(dask_address) if dask_address else None
         try:

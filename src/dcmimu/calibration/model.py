@@ -70,6 +70,11 @@ class Calibration:
     gyr: SensorCalibration = field(default_factory=SensorCalibration)
     acc: SensorCalibration = field(default_factory=SensorCalibration)
     fitted_from: dict = field(default_factory=dict)
+    mag: Optional["MagCalibration"] = None
+
+    def apply_mag(self, mag: np.ndarray) -> np.ndarray:
+        """Calibrated magnetometer samples (µT), or the samples unchanged without a magnetometer part."""
+        return np.asarray(mag, dtype=float) if self.mag is None else self.mag.apply(mag)
 
     @property
     def temperature_dependent(self) -> bool:
@@ -329,3 +334,99 @@ def gyro_from_warmup(temperature: np.ndarray, readings: np.ndarray,
     g = gain if gain is not None else SensorCalibration()
     return SensorCalibration(bias_slope=L[:, 0], bias_offset=L[:, 1], gain_slope=g.gain_slope,
                              gain_offset=g.gain_offset)
+
+
+# ---------------------------------------------------------------------------- magnetometer
+
+@dataclass(frozen=True)
+class MagCalibration:
+    """Hard and soft iron of a magnetometer: calibrated = soft_iron · (measured − hard_iron), µT.
+
+    ``soft_iron`` is symmetric and keeps the field's size: the calibrated samples of a
+    rotation lie on a sphere of radius ``field_uT`` (the local field as the fit saw it)."""
+
+    hard_iron: tuple = (0.0, 0.0, 0.0)
+    soft_iron: tuple = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    field_uT: float = 50.0
+
+    def __post_init__(self) -> None:
+        h = np.asarray(self.hard_iron, dtype=float)
+        W = np.asarray(self.soft_iron, dtype=float)
+        if h.shape != (3,) or W.shape != (3, 3) or not (np.isfinite(h).all() and np.isfinite(W).all()):
+            raise InputError("magnetometer calibration: hard_iron must be 3 numbers and soft_iron 3×3, all finite")
+        if np.linalg.det(W) <= 0:
+            raise InputError("magnetometer calibration: soft_iron must have a positive determinant")
+        object.__setattr__(self, "hard_iron", tuple(float(v) for v in h))
+        object.__setattr__(self, "soft_iron", tuple(tuple(float(v) for v in row) for row in W))
+        object.__setattr__(self, "field_uT", float(self.field_uT))
+
+    def apply(self, mag: np.ndarray) -> np.ndarray:
+        m = np.asarray(mag, dtype=float)
+        return (m - np.asarray(self.hard_iron)) @ np.asarray(self.soft_iron).T
+
+
+@dataclass(frozen=True)
+class MagFit:
+    """An ellipsoid fit: the calibration, the relative spread of |calibrated| about its
+    radius (std) before and after, how well the rotation covered the directions (the
+    smallest eigenvalue of the directions' second moment: 1/3 for all directions alike,
+    0 for turns in one plane only), and whether only the hard iron could be fitted."""
+
+    calibration: MagCalibration
+    spread_before: float
+    spread_after: float
+    coverage: float
+    hard_iron_only: bool
+    samples: int
+
+
+def _directions_coverage(v: np.ndarray) -> float:
+    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return float(np.linalg.eigvalsh(u.T @ u / len(u))[0])
+
+
+def ellipsoid_fit(mag: np.ndarray, *, min_coverage: float = 0.02, full_coverage: float = 0.08) -> MagFit:
+    """Hard and soft iron from a recording turned through many orientations (µT, N×3).
+
+    Least squares on the quadric m^T M m + 2 g^T m = 1 (nine parameters): its centre is the
+    hard iron; the soft iron is the symmetric square root of M scaled so that the sphere's
+    radius is the geometric mean of the ellipsoid's axes. With too little coverage
+    (``full_coverage``) only the hard iron is fitted (a sphere); with less than
+    ``min_coverage`` (turned in one plane only) nothing can be, and the fit refuses.
+    """
+    m = np.asarray(mag, dtype=float)
+    m = m[np.isfinite(m).all(axis=1)] if m.ndim == 2 and m.shape[1] == 3 else m
+    if m.ndim != 2 or m.shape[1] != 3 or len(m) < 50:
+        raise InputError(f"magnetometer calibration needs at least 50 finite samples (N×3), got {np.shape(mag)}")
+    # sphere fit first: |m|^2 = 2 m·c + (R^2 - |c|^2), linear in c and k
+    A = np.column_stack([2 * m, np.ones(len(m))])
+    sol, *_ = np.linalg.lstsq(A, (m * m).sum(axis=1), rcond=None)
+    c = sol[:3]
+    R = math.sqrt(max(sol[3] + c @ c, 0.0))
+    cov = _directions_coverage(m - m.mean(axis=0))  # (about the mean: a flat circle gives 0)
+    if cov < min_coverage:
+        raise InputError(f"the recording turns the magnetometer through too few directions (coverage {cov:.3f}, "
+                         f"needs {min_coverage}): turn it slowly about every axis, all the way round")
+    raw = np.linalg.norm(m, axis=1)
+    before = float(np.std(raw) / np.mean(raw))
+    W = np.eye(3)
+    hard_only = cov < full_coverage
+    if not hard_only:
+        x, y, z = m.T
+        D = np.column_stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z])
+        p, *_ = np.linalg.lstsq(D, np.ones(len(m)), rcond=None)
+        M = np.array([[p[0], p[3], p[4]], [p[3], p[1], p[5]], [p[4], p[5], p[2]]])
+        g = p[6:9]
+        ev = np.linalg.eigvalsh(M)
+        if ev[0] > 0:
+            c = -np.linalg.solve(M, g)
+            k = 1.0 + c @ M @ c
+            Mn = M / k
+            w, V = np.linalg.eigh(Mn)
+            R = float(np.prod(w) ** (-1.0 / 6.0))
+            W = R * (V * np.sqrt(w)) @ V.T
+        else:
+            hard_only = True
+    cal = MagCalibration(tuple(c), tuple(map(tuple, W)), R)
+    r = np.linalg.norm(cal.apply(m), axis=1)
+    return MagFit(cal, before, float(np.std(r) / np.mean(r)), cov, hard_only, len(m))

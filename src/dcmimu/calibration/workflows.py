@@ -13,8 +13,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from dcmimu.calibration.model import (MIN_REFERENCE_RATE, AccelFit, Calibration, GyroFit, SensorCalibration,
-                                      accel_from_warmups, gyro_bias_static, gyro_fit, gyro_from_warmup,
+from dcmimu.calibration.model import (MIN_REFERENCE_RATE, AccelFit, Calibration, GyroFit, MagFit, SensorCalibration,
+                                      accel_from_warmups, ellipsoid_fit, gyro_bias_static, gyro_fit, gyro_from_warmup,
                                       six_position, smooth_temperature, static_segments, two_temperatures)
 from dcmimu.errors import InputError
 
@@ -160,3 +160,34 @@ def temperature_from_warmups(recordings: Named, g0: float, *, window: int = 501,
     info = dict(method="warm-up regression", files=[str(n) for n, _ in recordings], window=window,
                 temperature_range=[float(min(t.min() for t in temps)), float(max(t.max() for t in temps))])
     return TemperatureReport(Calibration(gyr, acc, dict(base.fitted_from, temperature=info)), info, note)
+
+
+@dataclass(frozen=True)
+class MagReport:
+    """The magnetometer fit: the calibration (the base's other parts kept), the fit, and the
+    samples it used (µT, raw), for a plot."""
+
+    calibration: Calibration
+    fit: MagFit
+    samples: np.ndarray
+
+
+def magnetometer(recordings: Named, *, base: Optional[Calibration] = None) -> MagReport:
+    """Hard and soft iron (ellipsoid fit) from recordings that turn the sensor through many
+    orientations, away from iron and magnets (a slow figure-of-eight in every direction)."""
+    base = base or Calibration()
+    parts = []
+    for name, rec in recordings:
+        if rec.mag is None:
+            raise InputError(f"{name}: no magnetometer in this file (CSV: mx, my, mz columns; BROAD: imu_mag; "
+                             "ULog: vehicle_magnetometer or sensor_mag; ROS: sensor_msgs/MagneticField)")
+        m = rec.mag[np.isfinite(rec.mag).all(axis=1)]
+        parts.append(m)
+    samples = np.concatenate(parts) if parts else np.empty((0, 3))
+    fit = ellipsoid_fit(samples)
+    fitted = dict(base.fitted_from, mag=dict(
+        method="ellipsoid fit" if not fit.hard_iron_only else "sphere fit (hard iron only: too little coverage)",
+        files=[str(n) for n, _ in recordings], samples=fit.samples, coverage=fit.coverage,
+        spread_before=fit.spread_before, spread_after=fit.spread_after))
+    cal = Calibration(base.gyr, base.acc, fitted, fit.calibration)
+    return MagReport(cal, fit, samples)

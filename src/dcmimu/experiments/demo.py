@@ -44,11 +44,17 @@ class DemoRun:
 
 
 def run_demo(progress=None) -> DemoRun:
-    """Run ``Params()`` and ``Params.paper()`` on the sample; errors over its movement phase."""
+    """Run ``Params()``, ``Params.paper()`` and ``Params()`` with the magnetometer on the sample;
+    errors over its movement phase (the heading of the first two after removing its offset at
+    the start, the third's absolute)."""
     rec = load_sample()
     results, errors = {}, {}
     for name, params in (("default", Params()), ("paper", Params.paper())):
         res = estimate(rec.gyr, rec.acc, params=params, progress=progress, **rec.timing())
         results[name] = res
         errors[name] = rmse(res.quat, rec.ref_quat, rec.movement)
+    if rec.mag is not None:  # with the magnetometer: the heading is absolute, compared without an offset
+        res = estimate(rec.gyr, rec.acc, mag=rec.mag, **rec.timing())
+        results["default+mag"] = res
+        errors["default+mag"] = rmse(res.quat, rec.ref_quat, rec.movement, remove_heading="none")
     return DemoRun(rec, results, errors)

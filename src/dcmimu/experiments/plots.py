@@ -94,6 +94,28 @@ def plot_benchmark(res, path: Union[str, pathlib.Path], credit: str = "") -> Non
     plt.close(fig)
 
 
+def plot_mag_fit(samples: np.ndarray, cal, path: Union[str, pathlib.Path]) -> None:
+    """The magnetometer samples before and after the hard/soft-iron calibration, in the three
+    coordinate planes (µT): after it they lie on a circle of the field's radius, centred."""
+    plt = _plt()
+    after = cal.apply(samples)
+    fig, axes = plt.subplots(1, 3, figsize=(12, 4.2))
+    for ax, (i, j) in zip(axes, ((0, 1), (0, 2), (1, 2))):
+        ax.plot(samples[:, i], samples[:, j], ".", ms=1, alpha=0.4, label="measured")
+        ax.plot(after[:, i], after[:, j], ".", ms=1, alpha=0.4, label="calibrated")
+        a = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(cal.field_uT * np.cos(a), cal.field_uT * np.sin(a), "k--", lw=0.8, label=f"|B| = {cal.field_uT:.1f}")
+        ax.set_xlabel("xyz"[i] + " [µT]")
+        ax.set_ylabel("xyz"[j] + " [µT]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8, markerscale=8)
+    fig.suptitle("magnetometer calibration (hard and soft iron)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def _plt():
     import matplotlib
 

@@ -9,6 +9,7 @@ import math
 import pathlib
 import re
 import warnings
+import dataclasses
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
@@ -19,6 +20,7 @@ from dcmimu.errors import DcmimuWarning, InputError, UnitsWarning
 GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACC_UNITS = {"m/s2": 1.0, "g": 9.80665}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+MAG_UNITS = {"uT": 1.0, "gauss": 100.0, "nT": 1e-3, "mT": 1e3, "T": 1e6}
 HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat", "")
 
@@ -33,6 +35,8 @@ _ROLE_PATTERNS = {
     "rw": r"(ref|reference|true|truth)_?q(uat)?_?w", "rx": r"(ref|reference|true|truth)_?q(uat)?_?x",
     "ry": r"(ref|reference|true|truth)_?q(uat)?_?y", "rz": r"(ref|reference|true|truth)_?q(uat)?_?z",
     "movement": r"(movement|moving|evaluate)",
+    "mx": r"(m|mag|magn|magnetometer|compass)x", "my": r"(m|mag|magn|magnetometer|compass)y",
+    "mz": r"(m|mag|magn|magnetometer|compass)z",
 }
 ROLES = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 
@@ -60,6 +64,10 @@ class Recording:
     t_ns : (N,) int64 ndarray or None
         The timestamps exactly, in integer nanoseconds, when the file has integer time
         (ULog, ROS, CSV time in ms/us/ns); writers output these unchanged.
+    mag : (N, 3) ndarray or None
+        Magnetometer, µT, sensor frame; one row per IMU sample, NaN where the magnetometer
+        (often slower) has no sample: each of its samples sits at the first IMU sample at or
+        after its timestamp (:func:`align_to_imu`).
     """
 
     gyr: np.ndarray
@@ -71,6 +79,7 @@ class Recording:
     movement: Optional[np.ndarray] = None
     source: str = ""
     t_ns: Optional[np.ndarray] = None
+    mag: Optional[np.ndarray] = None
 
     def __len__(self) -> int:
         return self.gyr.shape[0]
@@ -100,7 +109,7 @@ def _check_unit(kind: str, unit: str, table: dict) -> float:
 def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str, int]]] = None,
          gyr_unit: Optional[str] = None, acc_unit: Optional[str] = None, time_unit: Optional[str] = None,
          rate: Optional[float] = None, topic: Optional[str] = None, delimiter: Optional[str] = None,
-         skip_rows: int = 0) -> Recording:
+         skip_rows: int = 0, mag_unit: Optional[str] = None) -> Recording:
     """Read an IMU recording into SI units and dcmimu's sensor axes (FLU, +g up at rest).
 
     Parameters
@@ -122,6 +131,10 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
         CSV field separator (one character, or "tab"/"space"); found from the data if not given.
     skip_rows : int
         Lines to skip at the top of a CSV before its header (e.g. a second header row).
+    mag_unit : {"uT", "gauss", "nT", "mT", "T"}, optional
+        Unit of a CSV's magnetometer columns (mx, my, mz; or ``mag_x`` …), or of a BROAD
+        file's ``imu_mag``; not given: the header's (``mx (gauss)``), else µT. ULog (gauss)
+        and ROS (tesla) files carry their own and are converted to µT.
     rate : float, optional
         Sampling rate in Hz, for a CSV without a time column (overrides it otherwise).
     topic : str, optional
@@ -135,7 +148,7 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
     """
     p = pathlib.Path(path)
     for kind, unit, table in (("gyroscope", gyr_unit, GYR_UNITS), ("accelerometer", acc_unit, ACC_UNITS),
-                              ("time", time_unit, TIME_UNITS)):
+                              ("time", time_unit, TIME_UNITS), ("magnetometer", mag_unit, MAG_UNITS)):
         if unit is not None:
             _check_unit(kind, unit, table)
     gs = GYR_UNITS[gyr_unit or "rad/s"]
@@ -164,24 +177,21 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
             raise InputError(f"{p}: {', '.join(given)} apply to CSV files only (this format names its own fields)")
     if suffix == ".ulg" or rosbag.is_rosbag(p):
         rec = ulog.read_ulog(p, topic) if suffix == ".ulg" else rosbag.read_rosbag(p, topic)
-        if gyr_unit not in (None, "rad/s") or acc_unit not in (None, "m/s2"):
-            raise InputError(f"{p}: this format stores SI units (rad/s, m/s²); drop --gyr-unit/--acc-unit")
-    elif suffix == ".mat":
-        rec = _read_mat(p)
+        if gyr_unit not in (None, "rad/s") or acc_unit not in (None, "m/s2") or mag_unit is not None:
+            raise InputError(f"{p}: this format stores its own units (rad/s, m/s², and a magnetometer in gauss or "
+                             "tesla, read as µT); drop --gyr-unit/--acc-unit/--mag-unit")
+    elif suffix == ".mat" or suffix in HDF5_SUFFIXES:
+        rec = _read_mat(p) if suffix == ".mat" else _read_hdf5(p)
         if gs != 1.0 or as_ != 1.0:
-            rec = Recording(rec.gyr * gs, rec.acc * as_, rec.t, rec.rate, rec.temperature,
-                            rec.ref_quat, rec.movement, rec.source)
-    elif suffix in HDF5_SUFFIXES:
-        rec = _read_hdf5(p)
-        if gs != 1.0 or as_ != 1.0:
-            rec = Recording(rec.gyr * gs, rec.acc * as_, rec.t, rec.rate, rec.temperature,
-                            rec.ref_quat, rec.movement, rec.source)
+            rec = dataclasses.replace(rec, gyr=rec.gyr * gs, acc=rec.acc * as_)
+        if rec.mag is not None and mag_unit not in (None, "uT"):
+            rec = dataclasses.replace(rec, mag=rec.mag * MAG_UNITS[mag_unit])
     else:
-        rec = _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows)
+        rec = _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, mag_unit=mag_unit)
     if rate is not None:
         if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
             raise InputError(f"rate must be a positive number of Hz, got {rate!r}")
-        rec = Recording(rec.gyr, rec.acc, None, float(rate), rec.temperature, rec.ref_quat, rec.movement, rec.source)
+        rec = dataclasses.replace(rec, t=None, rate=float(rate), t_ns=None)
     if rec.t is None and rec.rate is None:
         raise InputError(f"{p}: no time column found; give the sampling rate (CLI: --rate HZ) "
                          "or name the time column (--columns)")
@@ -211,7 +221,10 @@ def _read_mat(p: pathlib.Path) -> Recording:
     rate = float(np.asarray(m["sampling_rate"]).ravel()[0]) if "sampling_rate" in m else None
     ref = np.asarray(m["opt_quat"], dtype=float) if "opt_quat" in m else None
     mov = np.asarray(m["movement"]).ravel().astype(bool) if "movement" in m else None
-    return Recording(gyr, acc, None, rate, None, ref, mov, str(p))
+    mag = np.asarray(m["imu_mag"], dtype=float) if "imu_mag" in m else None
+    if mag is not None and mag.shape != gyr.shape:
+        raise InputError(f"{p}: imu_mag must be N×3 like imu_gyr, got {mag.shape}")
+    return Recording(gyr, acc, None, rate, None, ref, mov, str(p), mag=mag)
 
 
 def _memory_limit() -> int:
@@ -289,7 +302,14 @@ def _hdf5_recording(f, p: pathlib.Path, transpose: bool) -> Recording:
     if transpose and ref is not None:
         ref = ref.T
     temp = _h5_numbers(f, "imu_temp", p).ravel() if "imu_temp" in f else None
-    return Recording(gyr, acc, t, rate if t is None else None, temp, ref, mov, str(p))
+    mag = None
+    if "imu_mag" in f:
+        mag = _h5_numbers(f, "imu_mag", p)
+        if transpose:
+            mag = mag.T
+        if mag.shape != gyr.shape:
+            raise InputError(f"{p}: imu_mag must be N×3 like imu_gyr, got {mag.shape}")
+    return Recording(gyr, acc, t, rate if t is None else None, temp, ref, mov, str(p), mag=mag)
 
 
 #: Units written in a header, e.g. "gx (deg/s)", "ax [g]", "#timestamp [ns]", "w_x [rad s^-1]".
@@ -298,6 +318,8 @@ _HEADER_UNITS = {
             "°/s": "deg/s", "degs-1": "deg/s", "deg/sec": "deg/s"},
     "acc": {"m/s2": "m/s2", "m/s^2": "m/s2", "ms-2": "m/s2", "m/s²": "m/s2", "g": "g"},
     "t": {"s": "s", "sec": "s", "ms": "ms", "us": "us", "µs": "us", "ns": "ns"},
+    "mag": {"ut": "uT", "µt": "uT", "microtesla": "uT", "gauss": "gauss", "g": "gauss", "ga": "gauss",
+            "nt": "nT", "mt": "mT", "t": "T", "tesla": "T"},
 }
 
 
@@ -323,7 +345,8 @@ def _resolve_unit(p, kind: str, given: Optional[str], header: Optional[list], co
     return (given or h or default), (given is None and h is not None)
 
 
-def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_rows=0, text=None, layout=None):
+def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_rows=0, text=None, layout=None,
+              mag_unit=None):
     """A CSV file (or, with ``text``, its first lines) as a Recording; with ``layout`` (a dict)
     also how its columns were understood, for reading the rest in chunks (:mod:`.stream`)."""
     if text is None:
@@ -435,6 +458,14 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
         if step > 0.5:
             warnings.warn(f"{p}: timestamps step by {step:g} s (median), i.e. under 2 Hz; if the time "
                           "column is in ms, us or ns say so (CLI: --time-unit)", UnitsWarning, stacklevel=3)
+    mag = None
+    if all(k in idx for k in ("mx", "my", "mz")):
+        mu, m_hdr = _resolve_unit(p, "mag", mag_unit, header, [idx["mx"], idx["my"], idx["mz"]], "--mag-unit", "uT")
+        mag = data[:, [idx["mx"], idx["my"], idx["mz"]]] * MAG_UNITS[mu]
+        if m_hdr:
+            from_header.append(f"magnetometer in {mu}")
+    elif mag_unit is not None:
+        raise InputError(f"{p}: --mag-unit given but no magnetometer columns (mx, my, mz) found")
     ref = mov = None
     if all(k in idx for k in ("rw", "rx", "ry", "rz")):
         ref = data[:, [idx["rw"], idx["rx"], idx["ry"], idx["rz"]]]
@@ -451,6 +482,7 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
             temp = temp[keep] if temp is not None else None
             ref = ref[keep] if ref is not None else None
             mov = mov[keep] if mov is not None else None
+            mag = mag[keep] if mag is not None else None
     src = str(p) + (f" (units from its header: {', '.join(from_header)})" if from_header else "")
     if layout is not None:
         first_data = next(i for i, ln in enumerate(raw_lines) if ln.strip() and not ln.lstrip().startswith("#")
@@ -458,7 +490,19 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
                                                                           skipinitialspace=True)))))
         layout.update(delim=delim, idx=idx, width=width, gs=gs, as_=as_, ts=ts, t_int=t_ns is not None,
                       lines_before_data=int(skip_rows) + first_data, source=src)
-    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns)
+    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns, mag)
+
+
+def align_to_imu(t_imu: np.ndarray, t_mag: np.ndarray, mag: np.ndarray) -> np.ndarray:
+    """Magnetometer samples on the IMU's time base: each one at the first IMU sample at or
+    after its time (used once; later ones overwrite earlier ones landing on the same IMU
+    sample), NaN rows elsewhere and outside the IMU's time span. Times in any one unit."""
+    out = np.full((len(t_imu), 3), np.nan)
+    t_mag = np.asarray(t_mag)
+    k = np.searchsorted(np.asarray(t_imu), t_mag, side="left")
+    ok = (k < len(t_imu)) & (t_mag >= t_imu[0])
+    out[k[ok]] = np.asarray(mag, dtype=float)[ok]
+    return out
 
 
 def _map_columns(p, header, width, columns) -> dict:

@@ -2,7 +2,9 @@
 ``sensor_msgs/Imu`` via rosbags (optional extra ``dcmimu[ros]``).
 
 The messages' own orientation estimate (when the driver fills it in) becomes the
-recording's reference, ``Recording.ref_quat``, for ``dcmimu benchmark``.
+recording's reference, ``Recording.ref_quat``, for ``dcmimu benchmark``. A
+``sensor_msgs/MagneticField`` topic (tesla), when the bag has exactly one, becomes
+``Recording.mag`` in µT, aligned to the IMU samples.
 
 ROS (REP 103) uses the same body convention as dcmimu (FLU; the accelerometer includes
 gravity, +g up at rest), so values pass unchanged. Time: ``header.stamp`` in integer
@@ -20,6 +22,7 @@ import numpy as np
 from dcmimu.errors import InputError
 
 IMU_TYPES = ("sensor_msgs/msg/Imu", "sensor_msgs/Imu")
+MAG_TYPES = ("sensor_msgs/msg/MagneticField", "sensor_msgs/MagneticField")
 
 
 def is_rosbag(p: pathlib.Path) -> bool:
@@ -56,8 +59,19 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
                 raise InputError(f"{p}: no sensor_msgs/Imu topic in this bag; topics: {', '.join(topics) or 'none'}")
             if len(names) > 1:
                 raise InputError(f"{p}: several IMU topics ({', '.join(names)}); choose one with --topic")
+        mags = [c for c in reader.connections if c.msgtype in MAG_TYPES]
+        mag_topics = sorted({c.topic for c in mags})
+        mags = mags if len(mag_topics) == 1 else []
         stamps, gyr, acc, ori = [], [], [], []
+        m_stamps, m_vals = [], []
         try:
+            # (an empty connection list would mean every message to rosbags)
+            for conn, bag_ns, raw in (reader.messages(connections=mags) if mags else ()):
+                m = reader.deserialize(raw, conn.msgtype)
+                s = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
+                m_stamps.append(s if s > 0 else int(bag_ns))
+                f = m.magnetic_field
+                m_vals.append((f.x * 1e6, f.y * 1e6, f.z * 1e6))
             for conn, bag_ns, raw in reader.messages(connections=imu):
                 m = reader.deserialize(raw, conn.msgtype)
                 s = int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec)
@@ -81,8 +95,16 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
     if bad.size:
         k = int(bad[0]) + 1
         raise InputError(f"{p}: IMU header stamps do not increase at message {k + 1} ({int(t_ns[k - 1])} then {int(t_ns[k])} ns)")
+    mag = None
+    src = f"{p} ({imu[0].topic})"
+    if m_stamps:
+        from dcmimu.io.readers import align_to_imu
+
+        order = np.argsort(np.asarray(m_stamps, dtype=np.int64), kind="stable")
+        mag = align_to_imu(t_ns, np.asarray(m_stamps, dtype=np.int64)[order], np.asarray(m_vals, dtype=float)[order])
+        src = f"{p} ({imu[0].topic}, magnetometer {mags[0].topic})"
     return Recording(np.asarray(gyr, dtype=float), np.asarray(acc, dtype=float), t_ns * 1e-9, None, None,
-                     _reference(np.asarray(ori, dtype=float)), None, f"{p} ({imu[0].topic})", t_ns)
+                     _reference(np.asarray(ori, dtype=float)), None, src, t_ns, mag)
 
 
 def _reference(q: np.ndarray) -> Optional[np.ndarray]:

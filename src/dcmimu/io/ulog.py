@@ -6,6 +6,10 @@ PX4's sensor frame is FRD (x forward, y right, z down; at rest the accelerometer
 z = −g); dcmimu's is FLU (z up, +g at rest), so y and z are negated here, at the edge.
 Timestamps are PX4's microseconds since boot, kept exactly (``Recording.t_ns``).
 
+The magnetometer comes from ``vehicle_magnetometer`` (magnetometer_ga) or ``sensor_mag``
+(x, y, z), gauss in FRD: it is converted to µT and FLU and aligned to the IMU samples
+(``Recording.mag``).
+
 When the log has ``vehicle_attitude`` (PX4's own estimate, FRD body → NED), it becomes the
 recording's reference (``Recording.ref_quat``, FLU body → ENU), interpolated (slerp) to the IMU
 samples; NaN outside its time span.
@@ -23,6 +27,9 @@ from dcmimu.errors import InputError
 TOPICS = ("sensor_combined", "vehicle_imu")
 FRD_TO_FLU = np.array([1.0, -1.0, -1.0])
 REFERENCE = "vehicle_attitude"
+#: magnetometer topics, in order of preference (gauss, FRD like the IMU)
+MAG_TOPICS = ("vehicle_magnetometer", "sensor_mag")
+MAG_FIELDS = {"vehicle_magnetometer": "magnetometer_ga", "sensor_mag": None}
 # q_enu_flu = Q_ENU_NED ⊗ q_ned_frd ⊗ Q_FRD_FLU (w x y z): NED→ENU swaps x, y and flips z;
 # FRD→FLU is half a turn about x.
 Q_ENU_NED = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])
@@ -64,7 +71,8 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
         except ValueError:
             raise InputError(f"--topic {topic}:{inst}: the instance after ':' must be a number (0, 1, ...)") from None
     try:
-        ul = ULog(str(p), message_name_filter_list=([topic] if topic else list(TOPICS)) + [REFERENCE])
+        ul = ULog(str(p), message_name_filter_list=([topic] if topic else list(TOPICS)) + [REFERENCE]
+                  + list(MAG_TOPICS))
     except Exception as exc:  # pyulog raises its own exception types for bad headers, flags, formats
         raise InputError(f"{p}: not a readable ULog file ({exc})") from None
     if getattr(ul, "file_corruption", False) or _truncated(p):
@@ -117,8 +125,29 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
         raise InputError(f"{p}: {topic} timestamps do not increase at sample {k + 1} ({int(ts[k - 1])} then {int(ts[k])} us)")
     t_ns = ts * 1000
     ref = _reference(by_name.get(REFERENCE), ts) if topic != REFERENCE else None
-    return Recording(gyr * FRD_TO_FLU, acc * FRD_TO_FLU, ts * 1e-6, None, None, ref, None,
-                     f"{p} ({topic}:{instance}; PX4 FRD axes converted to FLU: y and z negated)", t_ns)
+    mag, mag_topic = _magnetometer(by_name, ts)
+    src = f"{p} ({topic}:{instance}" + (f", magnetometer {mag_topic}" if mag_topic else "") + \
+        "; PX4 FRD axes converted to FLU: y and z negated)"
+    return Recording(gyr * FRD_TO_FLU, acc * FRD_TO_FLU, ts * 1e-6, None, None, ref, None, src, t_ns, mag)
+
+
+def _magnetometer(by_name: dict, ts_us: np.ndarray):
+    """The first magnetometer topic logged, in µT and FLU on the IMU samples (or None, None)."""
+    from dcmimu.io.readers import align_to_imu
+
+    for name in MAG_TOPICS:
+        d = by_name.get(name)
+        if d is None:
+            continue
+        base = MAG_FIELDS[name]
+        keys = [f"{base}[{i}]" for i in range(3)] if base else ["x", "y", "z"]
+        if "timestamp" not in d.data or any(k not in d.data for k in keys):
+            continue
+        t = np.asarray(d.data["timestamp"], dtype=np.int64)
+        m = np.column_stack([np.asarray(d.data[k], dtype=float) for k in keys]) * 100.0 * FRD_TO_FLU
+        order = np.argsort(t, kind="stable")
+        return align_to_imu(ts_us, t[order], m[order]), name
+    return None, None
 
 
 def _reference(att, ts_us: np.ndarray) -> Optional[np.ndarray]:

@@ -62,6 +62,9 @@ def result_columns(res: Result, t: Optional[np.ndarray] = None, t_ns: Optional[n
         cols[f"bias_{ax}_dps"] = bias[:, i]
     for i, ax in enumerate("xyz"):
         cols[f"bias_std_{ax}_dps"] = bias_std[:, i]
+    if res.heading_std is not None:
+        cols["heading_std_deg"] = np.degrees(res.heading_std)
+        cols["mag_status"] = res.mag_status.astype(np.int8)
     cols["status"] = res.status.astype(np.int8)
     return cols
 
