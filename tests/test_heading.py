@@ -156,7 +156,7 @@ def test_heading_recovers_after_a_long_gap_with_a_drifting_gyroscope(hand):
     assert e[sim.t > 100].max() < 1.0                  # and within 10 s the magnetometer brought it back
     # mutation: without the recovery only the samples that slip through the gate pull the
     # heading back, with the filter's slow time constant
-    slow = _after_a_gap(sim, mr, candidate_std_rel=0.0)
+    slow = _after_a_gap(sim, mr, recover=False)
     assert slow[(sim.t > 100) & (sim.t < 101)].min() > 1.2
 
 

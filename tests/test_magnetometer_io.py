@@ -205,3 +205,18 @@ def test_cli_run_uses_the_magnetometer_and_calibrate_mag(tmp_path, turning):
     assert r.exit_code == 2 and "no magnetometer" in r.output
     r = CliRunner().invoke(main, ["run", str(csv), "--declination", "500"])
     assert r.exit_code == 2
+
+
+def test_benchmark_broad_9d_on_the_shipped_excerpt(tmp_path):
+    import shutil
+
+    shutil.copy(sample_path(), tmp_path / "02_excerpt.h5")
+    r = CliRunner().invoke(main, ["benchmark", "broad", str(tmp_path), "--9d", "--estimators", "dcmimu,dcmimu-smooth",
+                                  "--out", str(tmp_path / "out")])
+    assert r.exit_code == 0, r.output
+    assert "9-axis: total / heading / inclination" in r.output
+    row = next(ln for ln in r.output.splitlines() if ln.startswith("02_excerpt"))
+    total, heading, incl = (float(v) for v in row.split()[1].split("/"))
+    assert total < 2.0 and incl < 0.5 and heading <= total
+    rows = json.loads((tmp_path / "out" / "benchmark.json").read_text())
+    assert any(r_["estimator"] == "dcmimu-smooth" for r_ in (rows["rows"] if isinstance(rows, dict) else rows))

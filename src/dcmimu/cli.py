@@ -332,6 +332,9 @@ def demo(plot) -> None:
         click.echo(CREDIT)
 
 
+BROAD_ESTIMATORS = "dcmimu,dcmimu-smooth,dcmimu-paper,madgwick,mahony,vqf,vqf-offline,imufusion"
+
+
 @main.group()
 def benchmark() -> None:
     """Compare estimators on recordings with a reference."""
@@ -342,6 +345,7 @@ EXAMPLES_BENCH = """
 Examples:
   dcmimu benchmark broad ../shared/data/broad
   dcmimu benchmark broad DIR --estimators dcmimu,vqf,vqf-offline --bias 4 --from-motion
+  dcmimu benchmark broad DIR --9d          # with the magnetometer: absolute heading
 \b
 Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-paper, dcmimu-cpp, madgwick, mahony,
 and, when installed (pip install 'dcmimu[compare]'), vqf, vqf-clip10, vqf-offline,
@@ -353,8 +357,11 @@ total, RMSE in degrees.
 
 @benchmark.command(epilog=EXAMPLES_BENCH)
 @click.argument("directory", type=click.Path(file_okay=False))
-@click.option("--estimators", default="dcmimu,dcmimu-smooth,dcmimu-paper,madgwick,mahony,vqf,vqf-offline,imufusion",
-              show_default=True, help="Comma-separated names (peers that are not installed are left out).")
+@click.option("--estimators", default=BROAD_ESTIMATORS,
+              show_default=True, help="Comma-separated names (peers that are not installed are left out). With "
+              "--9d: dcmimu, dcmimu-smooth, vqf, vqf-offline, imufusion (default the first four).")
+@click.option("--9d", "nine_d", is_flag=True, help="With the magnetometer (imu_mag): absolute heading, compared "
+              "without removing an offset; the table gives total / heading / inclination.")
 @click.option("--bias", "bias", type=float, default=0.0, show_default=True,
               help="Constant gyro bias added to every axis, deg/s.")
 @click.option("--from-motion", is_flag=True, help="Start every run at the trial's first moving sample.")
@@ -363,13 +370,15 @@ total, RMSE in degrees.
               help="Compare every estimate predicted this far ahead with the gyroscope (IMU/reference time offset; BROAD's IMU lags its reference by ~2.4, see benchmarks/timing.py).")
 @click.option("--out", "out", type=click.Path(file_okay=False), help="Write benchmark.csv, benchmark.json and "
               "benchmark.png here.")
-def broad(directory, estimators, bias, from_motion, trials, shift_ms, out) -> None:
+def broad(directory, estimators, bias, from_motion, trials, shift_ms, out, nine_d) -> None:
     """Errors of each estimator on the BROAD trials (HDF5) in DIRECTORY."""
     from dcmimu.experiments import benchmark as bm
 
     with _user_errors():
+        if nine_d and estimators == BROAD_ESTIMATORS:
+            estimators = "dcmimu,dcmimu-smooth,vqf,vqf-offline"
         names = [n.strip() for n in estimators.split(",") if n.strip()]
-        ests = bm.estimators(names)
+        ests = bm.estimators9(names) if nine_d else bm.estimators(names)
         missing = [n for n in names if n not in ests]
         if missing:
             click.echo(f"note: not installed, left out: {', '.join(missing)} (pip install 'dcmimu[compare]')", err=True)
@@ -378,7 +387,7 @@ def broad(directory, estimators, bias, from_motion, trials, shift_ms, out) -> No
 
         with tqdm(total=len(tr) * len(ests), desc="benchmark", unit="run", file=sys.stderr) as bar:
             res = bm.run_benchmark(tr, ests, bias_deg_s=bias, from_motion=from_motion,
-                                   progress=lambda e, t: bar.update(1), shift_s=shift_ms * 1e-3)
+                                   progress=lambda e, t: bar.update(1), shift_s=shift_ms * 1e-3, nine_d=nine_d)
         click.echo(bm.format_table(res))
         if out:
             from dcmimu.experiments.demo import credit_for

@@ -95,6 +95,12 @@ class HeadingParams:
     ref_tau_s : float
         Time constant for learning the reference's horizontal and vertical parts, s; 0 = keep
         the first sample's.
+    recover : bool
+        After the gyroscope carried the heading alone for long (a long disturbance, a gap),
+        samples whose size and dip fit but whose direction does not pass the gate are watched:
+        when, over a window of ``candidate_s`` while the sensor turns ``candidate_turn``, a
+        quarter or more of them fail with the same discrepancy, the heading takes it over (a
+        drifted heading gives the same discrepancy at every orientation; a disturbance does not).
     """
 
     declination: float = 0.0
@@ -113,10 +119,15 @@ class HeadingParams:
     candidate_turn: float = math.radians(30.0)
     new_field_s: float = 0.0
     ref_tau_s: float = 60.0
+    recover: bool = True
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if f.name == "recover":
+                if not isinstance(v, bool):
+                    raise InputError(f"HeadingParams.recover must be True or False, got {v!r}")
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise InputError(f"HeadingParams.{f.name} must be a finite number, got {v!r}")
             if f.name == "declination":
@@ -135,7 +146,8 @@ class HeadingParams:
                    "Q_DELTA": self.heading_noise, "BETA_STD0": self.rate_std, "Q_BETA": self.rate_noise, "Q_H_REL": self.hard_iron_noise_rel,
                    "H_STD0_REL": self.hard_iron_std_rel, "NORM_TOL": self.norm_tol, "DIP_TOL": self.dip_tol,
                    "GATE2": self.gate ** 2, "CAND_S": self.candidate_s, "CAND_STD_REL": self.candidate_std_rel,
-                   "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s}
+                   "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s,
+                   "RECOVER": 1.0 if self.recover else 0.0}
         return np.array([float(by_slot[row[0]]) for row in _hk.HCONFIG])
 
 

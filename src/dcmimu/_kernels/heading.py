@@ -77,6 +77,7 @@ HCONFIG = (
     ("CAND_ROT", "least turn of the sensor over a window for a hard-iron candidate, rad; 0 = no hard iron"),
     ("NEW_FIELD_S", "disturbance time after which a new local field may be taken over, s; 0 = never"),
     ("REF_TAU_S", "time constant for learning |m_ref|'s horizontal and vertical parts, s; 0 = fixed"),
+    ("RECOVER", "1 = take a heading discrepancy that holds at every orientation over (recovery after a drift)"),
 )
 
 
@@ -97,10 +98,10 @@ HCFG_LEN = len(HCONFIG)
                                                   "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
- D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S) = (_CI[n] for n in (
+ D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER) = (_CI[n] for n in (
     "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
-    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S"))
-assert len(HSTATE) == 21 and len(HCONFIG) == 15, "a slot was added: name its constant above"
+    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER"))
+assert len(HSTATE) == 21 and len(HCONFIG) == 16, "a slot was added: name its constant above"
 
 #: positions in x: the heading offset, its rate, the hard iron (3)
 XD, XB, XH = 0, 1, 2
@@ -283,7 +284,7 @@ def step(hs, hc, q, m, dt):
     ok = abs(un / b - 1.0) <= hc[D_NORM_TOL] and abs(dip - dip_ref) <= hc[D_DIP_TOL]
     if ok:
         d2, ok = _update(hs, hc, dm_dd, nu, b, dt)
-        if hs[J_HOME] != 0.0 and _recover(hs, hc, R, u, r0, r1, b, dt, turned, not ok):
+        if hs[J_HOME] != 0.0 and hc[D_RECOVER] != 0.0 and _recover(hs, hc, R, u, r0, r1, b, dt, turned, not ok):
             ok = True
     else:
         _clear_gate(hs)

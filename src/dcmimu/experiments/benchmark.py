@@ -28,7 +28,8 @@ Estimator = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
 
 @dataclass(frozen=True)
 class Trial:
-    """One recording with a reference: name, rate (Hz), gyr/acc (SI), ref quaternion, movement mask."""
+    """One recording with a reference: name, rate (Hz), gyr/acc (SI), ref quaternion, movement
+    mask, and the magnetometer (µT) when the file has one."""
 
     name: str
     rate: float
@@ -36,12 +37,14 @@ class Trial:
     acc: np.ndarray
     ref: np.ndarray
     movement: np.ndarray
+    mag: Optional[np.ndarray] = None
 
     def prepared(self, bias_deg_s: float = 0.0, from_motion: bool = False) -> "Trial":
         """The trial with a constant gyro bias added to every axis and/or cut to start moving."""
         s = int(np.argmax(self.movement)) if from_motion else 0
         gyr = self.gyr[s:] + math.radians(bias_deg_s) if bias_deg_s else self.gyr[s:]
-        return Trial(self.name, self.rate, np.ascontiguousarray(gyr), self.acc[s:], self.ref[s:], self.movement[s:])
+        return Trial(self.name, self.rate, np.ascontiguousarray(gyr), self.acc[s:], self.ref[s:], self.movement[s:],
+                     None if self.mag is None else np.ascontiguousarray(self.mag[s:]))
 
 
 def load_trials(directory: str | pathlib.Path, names: Optional[Sequence[str]] = None) -> list[Trial]:
@@ -59,7 +62,7 @@ def load_trials(directory: str | pathlib.Path, names: Optional[Sequence[str]] = 
             raise InputError(f"{p}: no reference orientation (opt_quat) or sampling_rate; not a BROAD trial")
         mov = rec.movement if rec.movement is not None else np.ones(len(rec), dtype=bool)
         trials.append(Trial(p.stem, float(rec.rate), np.ascontiguousarray(rec.gyr),
-                            np.ascontiguousarray(rec.acc), rec.ref_quat, mov))
+                            np.ascontiguousarray(rec.acc), rec.ref_quat, mov, rec.mag))
     if not trials:
         raise InputError(f"{d}: no .hdf5 recordings found")
     return trials
@@ -79,6 +82,54 @@ def _vqf(online: bool, bias_clip_deg_s: Optional[float] = None) -> Optional[Esti
         return None
     kw = {} if bias_clip_deg_s is None else {"biasClip": float(bias_clip_deg_s)}
     return lambda gyr, acc, rate: vqf_run(gyr, acc, rate, offline=not online, params=kw)["quat6D"]
+
+
+#: A 9-axis estimator: ``(gyr, acc, mag, rate) -> quat`` (sensor → ENU, absolute heading).
+Estimator9 = Callable[[np.ndarray, np.ndarray, np.ndarray, float], np.ndarray]
+
+
+def estimators9(names: Optional[Sequence[str]] = None) -> dict[str, Estimator9]:
+    """9-axis estimators by name (``benchmark broad --9d``): ``dcmimu`` (``Params()`` and the
+    heading filter), ``dcmimu-smooth``, and when installed ``vqf`` (9D online), ``vqf-offline``
+    (offlineVQF 9D) and ``imufusion`` (its AHRS with the magnetometer)."""
+    from dcmimu.experiments.recordings import _installed, pick
+
+    def dcm(smooth):
+        return lambda g, a, m, r: estimate(g, a, rate=r, mag=m, smooth=smooth).quat
+
+    def vqf9(online):
+        if not _installed("vqf"):
+            return None
+        import vqf
+
+        def run(g, a, m, r):
+            g, a, m = (np.ascontiguousarray(x, dtype=np.float64) for x in (g, a, m))
+            m = np.where(np.isfinite(m), m, 0.0)  # VQF skips zero magnetometer samples
+            if online:
+                return vqf.VQF(1.0 / r).updateBatch(g, a, m)["quat9D"]
+            return vqf.offlineVQF(g, a, m, 1.0 / r, None)["quat9D"]
+        return run
+
+    def fusion():
+        if not _installed("imufusion"):
+            return None
+        import imufusion
+
+        def run(g, a, m, r):
+            ahrs = imufusion.Ahrs()
+            ahrs.set_sample_period(1.0 / r)
+            q = np.empty((g.shape[0], 4))
+            gd, ag = np.ascontiguousarray(np.degrees(g)), np.ascontiguousarray(a / 9.80665)
+            mm = np.ascontiguousarray(np.nan_to_num(m))
+            for k in range(g.shape[0]):
+                ahrs.update(gd[k], ag[k], mm[k])
+                q[k] = ahrs.get_quaternion()
+            return q  # imufusion's default earth frame is NWU: x north
+        return run
+
+    table = {"dcmimu": lambda: dcm(False), "dcmimu-smooth": lambda: dcm(True), "vqf": lambda: vqf9(True),
+             "vqf-offline": lambda: vqf9(False), "imufusion": fusion}
+    return pick(table, names, list(table))
 
 
 def _imufusion() -> Optional[Estimator]:
@@ -122,6 +173,7 @@ class BenchmarkResult:
     errors: dict[str, dict[str, Errors]] = field(default_factory=dict)
     bias_deg_s: float = 0.0
     from_motion: bool = False
+    nine_d: bool = False
 
     def mean(self, estimator: str, what: str = "inclination") -> float:
         return float(np.mean([getattr(e, what) for e in self.errors[estimator].values()]))
@@ -147,21 +199,30 @@ def advance(q: np.ndarray, gyr: np.ndarray, seconds: float) -> np.ndarray:
     return quat_mul(q, quat_from_rotvec(np.asarray(gyr, dtype=float) * seconds))
 
 
-def run_benchmark(trials: Sequence[Trial], ests: dict[str, Estimator], bias_deg_s: float = 0.0,
+def run_benchmark(trials: Sequence[Trial], ests: dict, bias_deg_s: float = 0.0,
                   from_motion: bool = False, progress: Optional[Callable[[str, str], None]] = None,
-                  shift_s: float = 0.0) -> BenchmarkResult:
+                  shift_s: float = 0.0, nine_d: bool = False) -> BenchmarkResult:
     """Evaluate every estimator on every trial.
 
     ``shift_s`` compares every estimator's orientation, predicted that far ahead with the
     gyroscope, against the reference: a correction of the IMU/reference time alignment
-    that treats all estimators alike.
+    that treats all estimators alike. ``nine_d``: the estimators are 9-axis
+    (:func:`estimators9`) and the heading is compared as it is, no offset removed.
     """
-    res = BenchmarkResult([t.name for t in trials], bias_deg_s=bias_deg_s, from_motion=from_motion)
+    res = BenchmarkResult([t.name for t in trials], bias_deg_s=bias_deg_s, from_motion=from_motion, nine_d=nine_d)
     for t in trials:
+        if nine_d and t.mag is None:
+            raise InputError(f"{t.name}: no magnetometer (imu_mag) for a 9-axis benchmark")
         tp = t.prepared(bias_deg_s, from_motion)
         for name, est in ests.items():
-            q = advance(est(tp.gyr, tp.acc, tp.rate), tp.gyr, shift_s)
-            res.errors.setdefault(name, {})[t.name] = rmse(q, tp.ref, tp.movement)
+            q = est(tp.gyr, tp.acc, tp.mag, tp.rate) if nine_d else est(tp.gyr, tp.acc, tp.rate)
+            if nine_d and name == "imufusion":
+                from dcmimu.orientation import quat_about_z, quat_mul
+
+                q = quat_mul(quat_about_z(np.full(len(q), math.pi / 2)), q)  # NWU -> ENU
+            q = advance(q, tp.gyr, shift_s)
+            res.errors.setdefault(name, {})[t.name] = rmse(q, tp.ref, tp.movement,
+                                                          remove_heading="none" if nine_d else "first")
             if progress is not None:
                 progress(name, t.name)
     return res
@@ -172,17 +233,22 @@ def format_table(res: BenchmarkResult) -> str:
     names = list(res.errors)
     w = max(12, *(len(n) for n in names))
     head = f"{'trial':<44}" + "".join(f"{n:>{w + 1}}" for n in names)
-    lines = [f"inclination / heading RMSE, deg (bias {res.bias_deg_s:+g} deg/s, "
+    what = ("9-axis: total / heading / inclination RMSE, deg, no heading offset removed" if res.nine_d
+            else "inclination / heading RMSE, deg")
+    if res.nine_d:
+        w = max(w, 17)
+        head = f"{'trial':<44}" + "".join(f"{n:>{w + 1}}" for n in names)
+    lines = [f"{what} (bias {res.bias_deg_s:+g} deg/s, "
              f"{'from first moving sample' if res.from_motion else 'cold start'})", head]
     for t in res.trials + ["mean"]:
         cells = []
         for n in names:
             if t == "mean":
-                inc, hd = res.mean(n), res.mean(n, "heading")
+                inc, hd, tot = res.mean(n), res.mean(n, "heading"), res.mean(n, "total")
             else:
                 e = res.errors[n][t]
-                inc, hd = e.inclination, e.heading
-            cells.append(f"{inc:.3f}/{hd:.2f}".rjust(w + 1))
+                inc, hd, tot = e.inclination, e.heading, e.total
+            cells.append((f"{tot:.2f}/{hd:.2f}/{inc:.2f}" if res.nine_d else f"{inc:.3f}/{hd:.2f}").rjust(w + 1))
         lines.append(f"{t[:43]:<44}" + "".join(cells))
     return "\n".join(lines)
 
