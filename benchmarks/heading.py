@@ -40,6 +40,8 @@ VARIANTS = {
     "norm and dip tests tight (3 %, 3 deg)": dict(norm_tol=0.03, dip_tol=math.radians(3)),
     "no hard-iron takeover (candidate_turn 0)": dict(candidate_turn=0.0),
     "no recovery after a drift": dict(recover=False),
+    "no rollback before a disturbance (rollback_s 0)": dict(rollback_s=0.0),
+    "no settling after a disturbance (settle_s 0)": dict(settle_s=0.0),
     "hard iron learnt all the time": dict(hard_iron_std_rel=0.02, hard_iron_noise_rel=1e-3),
     "drift-rate state (rate_std 0.01 rad/s)": dict(rate_std=0.01),
     "new-field takeover after 20 s": dict(new_field_s=20.0),

@@ -114,12 +114,16 @@ def _magnet_pass(sim, **kw):
 def test_a_magnet_passed_is_rejected_and_the_heading_comes_back(hand):
     sim, _ = hand
     during, after, res = _magnet_pass(sim)
-    assert during < 6.0          # measured 4.4 (VQF 2.1.2 on the same run: 9.3)
-    assert after < 1.0           # measured 0.8 (VQF: 2.5)
+    assert during < 2.0          # measured 1.87 (VQF 2.1.2 on the same run: 10.4)
+    assert after < 1.0           # measured 0.35 (VQF: 2.8)
     assert (res.mag_status == H.MAG_DISTURBED).any()
-    # mutation: without the disturbance tests the magnet drags the heading along
+    # mutations: without the disturbance tests the magnet drags the heading along; without
+    # the rollback and the settling its first and last seconds do
     during_off, _, _ = _magnet_pass(sim, norm_tol=1e6, dip_tol=math.pi, gate=0.0)
-    assert during_off > 3 * during
+    assert during_off > 5 * during
+    during_nr, _, _ = _magnet_pass(sim, rollback_s=0.0)
+    during_ns, after_ns, _ = _magnet_pass(sim, settle_s=0.0)
+    assert during_nr > during + 0.4 and after_ns > after + 0.3
 
 
 def test_a_magnet_attached_becomes_hard_iron():
@@ -168,7 +172,7 @@ def test_the_smoother_fills_a_disturbance_from_both_sides(hand):
     sm = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, smooth=True)
     ef, es = heading_err_deg(fw, sim), heading_err_deg(sm, sim)
     during = (sim.t >= s) & (sim.t <= s + 30)
-    assert np.sqrt(np.mean(es[during] ** 2)) < np.sqrt(np.mean(ef[during] ** 2))
+    assert es[during].max() < 0.5 and es[during].max() < ef[during].max() / 3   # measured 0.22 and 1.87
     np.testing.assert_array_equal(sm.roll, estimate(sim.gyr, sim.acc, t=sim.t, smooth=True).roll)
 
 
@@ -211,3 +215,13 @@ def test_broad_attached_magnet_trial():
     e = rmse(res.quat, q, mv, remove_heading="none")
     assert e.total < 2.0        # measured 1.42; VQF 2.1.2 9D online 7.67
     assert (res.mag_status == H.MAG_HARD_IRON).sum() >= 2
+
+
+def test_disturbance_margins_mark_the_edges_of_long_disturbances_only():
+    dt = np.full(100, 0.1)
+    st = np.zeros(100, dtype=np.int8)
+    st[40:75] = H.MAG_DISTURBED         # 3.4 s: long enough
+    st[50:55] = H.MAG_MISSING           # a slower magnetometer does not break it
+    st[85:88] = H.MAG_DISTURBED         # 0.2 s: too short
+    m = H.disturbance_margins(st, dt, before_s=0.95, after_s=0.45)
+    assert np.flatnonzero(m).tolist() == list(range(31, 40)) + list(range(75, 79))

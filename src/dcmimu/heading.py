@@ -14,7 +14,8 @@ How it works (``docs/equations.md`` §Heading has the equations):
   then learnt slowly from undisturbed samples; its direction defines magnetic north;
 - every sample is tested before it is used: the size and dip of the field against the
   reference's, and the innovation against its covariance. A disturbed sample is left out and
-  the heading is carried by the bias-corrected gyroscope alone;
+  the heading is carried by the bias-corrected gyroscope alone; a lasting disturbance also
+  undoes the last 1.5 s before it was caught, and the samples after it count less for a while;
 - a disturbance that turns with the sensor (a magnet or steel fixed to it) is recognised and
   becomes the new hard-iron offset; a disturbance that stays put in the room for long enough
   becomes the new reference field.
@@ -101,6 +102,14 @@ class HeadingParams:
         when, over a window of ``candidate_s`` while the sensor turns ``candidate_turn``, a
         quarter or more of them fail with the same discrepancy, the heading takes it over (a
         drifted heading gives the same discrepancy at every orientation; a disturbance does not).
+    rollback_s : float
+        When a disturbance has lasted 3 s, the heading offset goes back to its value this long
+        (s) before the disturbance was detected: one that grows slowly (a magnet approached)
+        passes the tests for its first seconds and drags the heading along. 0 = off.
+    settle_s : float
+        After a disturbance of at least 3 s the samples count less for a while: the update's
+        noise is multiplied by 1 + 9·exp(−t / settle_s), t the time since it ended (s), since one
+        that fades passes the tests before it is gone. 0 = off.
     """
 
     declination: float = 0.0
@@ -120,6 +129,8 @@ class HeadingParams:
     new_field_s: float = 0.0
     ref_tau_s: float = 60.0
     recover: bool = True
+    rollback_s: float = 1.5
+    settle_s: float = 3.0
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -147,7 +158,8 @@ class HeadingParams:
                    "H_STD0_REL": self.hard_iron_std_rel, "NORM_TOL": self.norm_tol, "DIP_TOL": self.dip_tol,
                    "GATE2": self.gate ** 2, "CAND_S": self.candidate_s, "CAND_STD_REL": self.candidate_std_rel,
                    "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s,
-                   "RECOVER": 1.0 if self.recover else 0.0}
+                   "RECOVER": 1.0 if self.recover else 0.0, "ROLLBACK_S": self.rollback_s,
+                   "SETTLE_S": self.settle_s}
         return np.array([float(by_slot[row[0]]) for row in _hk.HCONFIG])
 
 
@@ -215,10 +227,41 @@ def run(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[Hea
     return HeadingRun(out_q, delta - params.declination, std, status, hs)
 
 
+def disturbance_margins(status: np.ndarray, dt: np.ndarray, before_s: float, after_s: float,
+                        min_s: float = _hk.SETTLE_MIN_S) -> np.ndarray:
+    """Samples within ``before_s`` before and ``after_s`` after each disturbance (a run of
+    MAG_DISTURBED, magnetometer-less samples not breaking it) that lasted at least ``min_s``:
+    where a disturbance that grows or fades slowly still passes the tests."""
+    t = np.cumsum(dt)
+    out = np.zeros(status.shape[0], dtype=bool)
+    disturbed = status == MAG_DISTURBED
+    seen = status != MAG_MISSING
+    idx = np.flatnonzero(seen)
+    if idx.size == 0:
+        return out
+    d = disturbed[idx]
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], d.astype(np.int8), [0]))))
+    for a, e in zip(edges[::2], edges[1::2]):   # runs [a, e) of disturbed samples among those seen
+        i0, i1 = idx[a], idx[e - 1]
+        if t[i1] - t[i0] < min_s:
+            continue
+        out[(t >= t[i0] - before_s) & (t < t[i0])] = True
+        out[(t > t[i1]) & (t <= t[i1] + after_s)] = True
+    return out
+
+
 def smooth(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[HeadingParams] = None) -> HeadingRun:
     """Offline heading: the filter run forward and backward in time, the two offsets combined
-    by their variances (a two-filter smoother). A disturbed stretch is filled from both sides."""
+    by their variances (a two-filter smoother), so that a disturbed stretch is filled from both
+    sides. Looking at the whole record, it also leaves out the seconds just before and after
+    each lasting disturbance (``2·rollback_s`` before, ``settle_s`` after), where its edges
+    still pass the tests: a first forward pass finds them."""
     params = params or HeadingParams()
+    first = run(q_rel, mag, dt, params)
+    edge = disturbance_margins(first.status, dt, 2.0 * params.rollback_s, params.settle_s)
+    if edge.any():
+        mag = mag.copy()
+        mag[edge] = np.nan
     fw = run(q_rel, mag, dt, params)
     bw = run(q_rel[::-1], mag[::-1], dt[::-1], params)
     vf, vb = fw.heading_std ** 2, bw.heading_std[::-1] ** 2
@@ -232,4 +275,5 @@ def smooth(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[
     q = quat_mul(quat_about_z(off), q_rel)
     q *= np.where(q[:, :1] < 0, -1.0, 1.0)
     status = np.where(fw.status == MAG_USED, fw.status, bw.status[::-1]).astype(np.int8)
+    status[edge] = MAG_DISTURBED
     return HeadingRun(q, off, std, status, fw.state)

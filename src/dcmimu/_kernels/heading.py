@@ -56,6 +56,12 @@ HSTATE = (
     ("GATE_F", 1, "of which failed the innovation gate"),
     ("GATE_D0", 1, "delta when that window began, rad"),
     ("HOME", 1, "1 while the reference field is the one learnt at the start (not a new field taken over)"),
+    ("HIST", 16, "delta every HIST_STEP_S s while undisturbed: the last 16 (a ring)"),
+    ("HIST_T", 1, "time since the last entry of HIST, s"),
+    ("HIST_I", 1, "index of the newest entry of HIST"),
+    ("HIST_N", 1, "entries in HIST"),
+    ("ROLLED", 1, "1 once the current disturbance has rolled delta back"),
+    ("SINCE", 1, "time since the last disturbance of at least SETTLE_MIN_S ended, s"),
 )
 
 HCONFIG = (
@@ -78,6 +84,10 @@ HCONFIG = (
     ("NEW_FIELD_S", "disturbance time after which a new local field may be taken over, s; 0 = never"),
     ("REF_TAU_S", "time constant for learning |m_ref|'s horizontal and vertical parts, s; 0 = fixed"),
     ("RECOVER", "1 = take a heading discrepancy that holds at every orientation over (recovery after a drift)"),
+    ("ROLLBACK_S", "when a disturbance has lasted ROLLBACK_AFTER_S, delta goes back to its value this long before "
+                   "it was detected (a slowly growing disturbance passes the tests at first), s; 0 = off"),
+    ("SETTLE_S", "after a disturbance of at least SETTLE_MIN_S the update's noise is inflated by "
+                 "1 + 9 exp(-t / SETTLE_S) (a fading disturbance passes the tests before it is gone), s; 0 = off"),
 )
 
 
@@ -91,17 +101,22 @@ def _offsets(decl):
 
 HSTATE_OFFSETS, HST_LEN = _offsets(HSTATE)
 HCFG_LEN = len(HCONFIG)
-# the slot constants, by name (a slot missing from HSTATE or HCONFIG fails here, at import)
+# the slot constants, by name (a slot missing from HSTATE or HCONFIG, or one not named here, fails at import)
 (J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
- J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0) = (HSTATE_OFFSETS[n] for n in ("INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N",
-                                                  "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ", "NACC", "GATE_T", "HOME",
-                                                  "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0"))
+ J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
+ J_ROLLED, J_SINCE) = (HSTATE_OFFSETS[n] for n in (
+    "INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N", "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ",
+    "NACC", "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
+    "ROLLED", "SINCE"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
- D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER) = (_CI[n] for n in (
+ D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_SETTLE_S) = (_CI[n] for n in (
     "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
-    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER"))
-assert len(HSTATE) == 21 and len(HCONFIG) == 16, "a slot was added: name its constant above"
+    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "SETTLE_S"))
+
+HIST_STEP_S = 0.25        #: period of the delta history, s
+ROLLBACK_AFTER_S = 3.0    #: a disturbance this long rolls delta back
+SETTLE_MIN_S = 3.0        #: a disturbance this long makes the next samples count less for a while
 
 #: positions in x: the heading offset, its rate, the hard iron (3)
 XD, XB, XH = 0, 1, 2
@@ -151,6 +166,7 @@ def _start(hs, hc, R, m):
     for i in range(3):
         P[XH + i, XH + i] = (hc[D_H_STD0_REL] * b) ** 2
     hs[J_HOME] = 1.0
+    hs[J_SINCE] = 1e9
     hs[J_INIT] = 1.0
 
 
@@ -196,13 +212,14 @@ def _window_std(hs, j_sum, j_sq):
 
 
 @njit(**_NB)
-def _update(hs, hc, dm_dd, nu, b, dt):
+def _update(hs, hc, dm_dd, nu, b, dt, rscale):
     """EKF update of x with the innovation nu (3) and H = [dm_dd, 0, I]. Returns the squared
     Mahalanobis distance (with one sample's noise SIGMA_REL) and whether the gate passed; the
     update (with the noise density DENSITY_REL) is applied only then."""
     P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
     r = (hc[D_DENSITY_REL] * b) ** 2 / dt
     r_gate = max(r, (hc[D_SIGMA_REL] * b) ** 2)
+    r *= rscale
     PHt = np.empty((NX, 3))  # P H^T: column j = P[:, XD] dm_dd[j] + P[:, XH + j]
     for i in range(NX):
         for j in range(3):
@@ -283,13 +300,21 @@ def step(hs, hc, q, m, dt):
     dip_ref = math.atan2(-mr2, math.hypot(mr0, mr1))
     ok = abs(un / b - 1.0) <= hc[D_NORM_TOL] and abs(dip - dip_ref) <= hc[D_DIP_TOL]
     if ok:
-        d2, ok = _update(hs, hc, dm_dd, nu, b, dt)
+        rscale = 1.0
+        if hc[D_SETTLE_S] > 0.0:
+            rscale += 9.0 * math.exp(-hs[J_SINCE] / hc[D_SETTLE_S])
+        d2, ok = _update(hs, hc, dm_dd, nu, b, dt, rscale)
         if hs[J_HOME] != 0.0 and hc[D_RECOVER] != 0.0 and _recover(hs, hc, R, u, r0, r1, b, dt, turned, not ok):
             ok = True
     else:
         _clear_gate(hs)
     if ok:
+        if hs[J_DIST_T] >= SETTLE_MIN_S:
+            hs[J_SINCE] = 0.0
+        hs[J_SINCE] += dt
         hs[J_DIST_T] = 0.0
+        hs[J_ROLLED] = 0.0
+        _remember(hs, dt)
         _clear_window(hs)
         tau = hc[D_REF_TAU_S]
         if tau > 0.0:
@@ -306,6 +331,29 @@ def step(hs, hc, q, m, dt):
             hs[J_MREF + 2] = mr2 + k * (up - mr2)
         return USED
     return _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd)
+
+
+@njit(**_NB)
+def _remember(hs, dt):
+    """Keep delta in the history every HIST_STEP_S."""
+    hs[J_HIST_T] += dt
+    if hs[J_HIST_T] < HIST_STEP_S and hs[J_HIST_N] > 0.0:
+        return
+    hs[J_HIST_T] = 0.0
+    i = (int(hs[J_HIST_I]) + 1) % 16
+    hs[J_HIST + i] = hs[J_X + XD]
+    hs[J_HIST_I] = i
+    hs[J_HIST_N] = min(hs[J_HIST_N] + 1.0, 16.0)
+
+
+@njit(**_NB)
+def _roll_back(hs, hc):
+    """delta as it was ROLLBACK_S before the disturbance was detected (as far back as the history goes)."""
+    n = int(hs[J_HIST_N])
+    if n == 0:
+        return
+    back = min(int(round(hc[D_ROLLBACK_S] / HIST_STEP_S)), n - 1)
+    hs[J_X + XD] = hs[J_HIST + (int(hs[J_HIST_I]) - back) % 16]
 
 
 @njit(**_NB)
@@ -363,6 +411,10 @@ def _recover(hs, hc, R, u, r0, r1, b, dt, turned, failed):
 def _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd):
     """A rejected sample: collect the candidates, and take one over when it holds."""
     hs[J_DIST_T] += dt
+    hs[J_SINCE] += dt
+    if hc[D_ROLLBACK_S] > 0.0 and hs[J_ROLLED] == 0.0 and hs[J_DIST_T] >= ROLLBACK_AFTER_S:
+        _roll_back(hs, hc)
+        hs[J_ROLLED] = 1.0
     hs[J_WIN_T] += dt
     hs[J_WIN_N] += 1.0
     for i in range(3):
