@@ -11,7 +11,7 @@ Columns:
   industrial; 100 Hz; the room turned so that the sensor does not start facing east):
   mean heading RMSE on a clean field after 10 s; a magnet passed for 30 s (40 µT peak,
   :class:`~dcmimu.simulate.magnetic.StationaryMagnet`): the largest heading error during the
-  pass and from 10 s after it; a magnet attached to the sensor for 30 s: the largest heading
+  pass for the industrial handheld and for all cases, and from 10 s after it (all cases); a magnet attached to the sensor for 30 s: the largest heading
   error from 5 s after it was attached to the end.
 
 Each row changes one option of ``HeadingParams()``; the last row is VQF 2.1.2 9D (online).
@@ -65,7 +65,7 @@ def _vqf(g, a, m, rate):
 
 
 def sim_columns(run) -> list[float]:
-    """``run(gyr, acc, mag, t, rate) -> quat``: the four simulated columns."""
+    """``run(gyr, acc, mag, t, rate) -> quat``: the five simulated columns."""
     clean, during, after, attached = [], [], [], []
     for plat, grade in CASES:
         sim = _turned(platform_recording(plat, 100.0, grade, seed=1))
@@ -82,7 +82,9 @@ def sim_columns(run) -> list[float]:
                 after.append(e[t >= s + 40].max())
             else:
                 attached.append(e[(t > s + 5)].max())
-    return [float(np.mean(clean)), float(np.max(during)), float(np.max(after)), float(np.max(attached))]
+    # CASES[0] is the industrial handheld: its pass on its own, then the largest of all cases
+    return [float(np.mean(clean)), float(during[0]), float(np.max(during)), float(np.max(after)),
+            float(np.max(attached))]
 
 
 def broad_columns(trials, hp) -> list[float]:
@@ -101,14 +103,16 @@ def main() -> None:
         from dcmimu.experiments.benchmark import load_trials
 
         trials = load_trials(d)
-    head = f"{'variant':<44}{'BROAD online':>13}{'smoother':>9}{'clean':>8}{'pass max':>9}{'after':>7}{'attached':>9}"
+    head = (f"{'variant':<50}{'BROAD online':>13}{'smoother':>9}{'clean':>8}{'pass (ind.)':>12}{'pass max':>9}"
+            f"{'after':>7}{'attached':>9}")
     print("BROAD: mean total error, deg; simulated: heading error, deg (see the docstring)")
     print(head)
     for name, kw in VARIANTS.items():
         hp = HeadingParams(**kw)
         b = broad_columns(trials, hp) if trials else [math.nan, math.nan]
         sc = sim_columns(lambda g, a, m, t, r: estimate(g, a, t=t, mag=m, heading=hp).quat)
-        print(f"{name:<44}{b[0]:>13.2f}{b[1]:>9.2f}{sc[0]:>8.2f}{sc[1]:>9.1f}{sc[2]:>7.1f}{sc[3]:>9.1f}", flush=True)
+        print(f"{name:<50}{b[0]:>13.2f}{b[1]:>9.2f}{sc[0]:>8.2f}{sc[1]:>12.1f}{sc[2]:>9.1f}{sc[3]:>7.1f}{sc[4]:>9.1f}",
+              flush=True)
     try:
         import vqf  # noqa: F401
     except ImportError:
@@ -119,7 +123,8 @@ def main() -> None:
         vb = [float(np.mean([rmse(_vqf(t.gyr, t.acc, t.mag, t.rate), t.ref, t.movement, remove_heading="none").total
                              for t in trials])), math.nan]
     sc = sim_columns(lambda g, a, m, t, r: _vqf(g, a, m, r))
-    print(f"{'VQF 2.1.2 9D online':<44}{vb[0]:>13.2f}{'':>9}{sc[0]:>8.2f}{sc[1]:>9.1f}{sc[2]:>7.1f}{sc[3]:>9.1f}")
+    print(f"{'VQF 2.1.2 9D online':<50}{vb[0]:>13.2f}{'':>9}{sc[0]:>8.2f}{sc[1]:>12.1f}{sc[2]:>9.1f}{sc[3]:>7.1f}"
+          f"{sc[4]:>9.1f}")
 
 
 if __name__ == "__main__":

@@ -220,3 +220,32 @@ def test_benchmark_broad_9d_on_the_shipped_excerpt(tmp_path):
     assert total < 2.0 and incl < 0.5 and heading <= total
     rows = json.loads((tmp_path / "out" / "benchmark.json").read_text())
     assert any(r_["estimator"] == "dcmimu-smooth" for r_ in (rows["rows"] if isinstance(rows, dict) else rows))
+
+
+def test_a_large_csv_streamed_in_chunks_uses_the_magnetometer_the_same_way(tmp_path, monkeypatch, turning):
+    pytest.importorskip("pyarrow")
+    import csv as _csv
+
+    from dcmimu import batch as bt
+    from dcmimu.io import stream
+
+    sim, mr = turning
+    p = tmp_path / "big.csv"
+    _write_csv(p, sim, mr.mag)
+    whole = bt.process_file(p, tmp_path / "whole.csv")
+    monkeypatch.setattr(bt, "STREAM_BYTES", 0)
+    real = stream.csv_chunks
+
+    def small_chunks(*a, **kw):
+        kw["chunk_rows"] = 1700
+        yield from real(*a, **kw)
+
+    monkeypatch.setattr(stream, "csv_chunks", small_chunks)
+    part = bt.process_file(p, tmp_path / "part.csv")
+    assert part.result is None and part.summary["mag_samples"] == whole.summary["mag_samples"] == len(sim.t)
+    a = list(_csv.DictReader(open(tmp_path / "whole.csv")))
+    b = list(_csv.DictReader(open(tmp_path / "part.csv")))
+    assert list(a[0]) == list(b[0]) and "mag_status" in a[0]
+    for ra, rb in zip(a[::89], b[::89]):
+        for k in ra:
+            assert abs(float(ra[k]) - float(rb[k])) <= 1e-5 * max(1.0, abs(float(ra[k]))), k  # float32 text

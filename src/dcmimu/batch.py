@@ -104,7 +104,6 @@ def _streams(path, output, options: "Options", allow: bool) -> bool:
 
     p = pathlib.Path(path)
     return (allow and output is not None and not str(output).lower().endswith(".parquet") and not options.smooth
-            and options.mag is not True
             and not options.calibration and p.is_file() and p.suffix.lower() in (".csv", ".txt", "")
             and p.stat().st_size > STREAM_BYTES and stream.available())
 
@@ -126,11 +125,16 @@ def process_file(path, output: Optional[str], options: Options = Options(),
     if _streams(path, output, options, allow_stream):
         from dcmimu.io import stream
 
+        import math
+
+        from dcmimu.heading import HeadingParams
+
         read_kw = dict(columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
                        acc_unit=options.acc_unit, time_unit=options.time_unit, delimiter=options.delimiter,
-                       skip_rows=options.skip_rows)
+                       skip_rows=options.skip_rows, mag_unit=options.mag_unit)
         summ = stream.run_csv(path, output, params=params, init=options.init, rate=options.rate, frame=options.frame,
-                              quat_order=options.quat_order, read_kw=read_kw, progress=progress)
+                              quat_order=options.quat_order, read_kw=read_kw, progress=progress, mag=options.mag,
+                              heading=HeadingParams(declination=math.radians(options.declination_deg)))
         return FileRun(None, None, summ.pop("warnings"), None, summ)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DcmimuWarning)

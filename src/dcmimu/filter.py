@@ -396,7 +396,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     for msg in check_timing(h, g):
         warnings.warn(msg, TimingWarning, stacklevel=2)
 
-    m = None if mag is None else _heading.as_mag(mag, n)
+    m = None if mag is None else _heading.as_mag(mag, n, require_sample=state is None or state.heading is None)
     if heading is not None and not isinstance(heading, HeadingParams):
         raise InputError(f"heading must be a HeadingParams, got {type(heading).__name__}")
     if m is None and heading is not None:

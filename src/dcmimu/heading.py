@@ -174,8 +174,9 @@ class HeadingRun:
     state: np.ndarray       #: the kernel state after the last sample
 
 
-def as_mag(mag, n: int) -> np.ndarray:
-    """The magnetometer as an (n, 3) float64 array (rows of NaN = no sample), or InputError."""
+def as_mag(mag, n: int, require_sample: bool = True) -> np.ndarray:
+    """The magnetometer as an (n, 3) float64 array (rows of NaN = no sample), or InputError
+    (also when no row is usable, unless ``require_sample`` is False: a later part of a recording)."""
     if np.iscomplexobj(mag):
         raise InputError("mag must be real numbers, got complex values")
     try:
@@ -193,7 +194,7 @@ def as_mag(mag, n: int) -> np.ndarray:
     if np.nanmax(size, initial=0.0) > 1e9:
         raise InputError(f"mag reaches {np.nanmax(size):.3g}: no magnetometer reads that (wrong column?)")
     good = np.isfinite(size) & (size > 0)
-    if not good.any():
+    if require_sample and not good.any():
         raise InputError("mag has no finite, non-zero sample: nothing to take a heading from")
     m[~good] = np.nan
     return m

@@ -489,6 +489,7 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
                           and (header is None or numeric(next(csv.reader([ln], delimiter=delim,
                                                                           skipinitialspace=True)))))
         layout.update(delim=delim, idx=idx, width=width, gs=gs, as_=as_, ts=ts, t_int=t_ns is not None,
+                      ms=MAG_UNITS[mu] if mag is not None else None,
                       lines_before_data=int(skip_rows) + first_data, source=src)
     return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns, mag)
 

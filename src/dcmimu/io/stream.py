@@ -31,8 +31,9 @@ def available() -> bool:
 
 
 def csv_chunks(path, *, chunk_rows: int = 200_000, columns=None, gyr_unit=None, acc_unit=None, time_unit=None,
-               delimiter=None, skip_rows: int = 0, layout: Optional[dict] = None) -> Iterator[dict]:
-    """Chunks of a CSV recording: dicts with gyr, acc (SI, (n, 3)), t (s) or None, t_ns or None."""
+               delimiter=None, skip_rows: int = 0, layout: Optional[dict] = None, mag_unit=None) -> Iterator[dict]:
+    """Chunks of a CSV recording: dicts with gyr, acc (SI, (n, 3)), t (s) or None, t_ns or None,
+    and mag (µT, (n, 3)) or None."""
     import pyarrow as pa
     import pyarrow.csv as pc
 
@@ -45,10 +46,10 @@ def csv_chunks(path, *, chunk_rows: int = 200_000, columns=None, gyr_unit=None, 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DcmimuWarning)  # the head's last line may be cut; the full read says
         _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
-                  text="\n".join(head.splitlines()[:-1]) or head, layout=lay)
+                  text="\n".join(head.splitlines()[:-1]) or head, layout=lay, mag_unit=mag_unit)
     idx, width = lay["idx"], lay["width"]
     names = [f"c{i}" for i in range(width)]
-    want = {r: idx[r] for r in ("t", "gx", "gy", "gz", "ax", "ay", "az") if r in idx}
+    want = {r: idx[r] for r in ("t", "gx", "gy", "gz", "ax", "ay", "az", "mx", "my", "mz") if r in idx}
     types = {names[j]: pa.float64() for j in want.values()}
     if "t" in want and lay["t_int"]:
         types[names[want["t"]]] = pa.int64()
@@ -78,6 +79,9 @@ def _chunk(tab, want, names, lay) -> dict:
 
     gyr = np.column_stack([col(r) for r in ("gx", "gy", "gz")]).astype(float) * lay["gs"]
     acc = np.column_stack([col(r) for r in ("ax", "ay", "az")]).astype(float) * lay["as_"]
+    mag = None
+    if "mx" in want:
+        mag = np.column_stack([col(r) for r in ("mx", "my", "mz")]).astype(float) * lay["ms"]
     t = t_ns = None
     if "t" in want:
         raw = col("t")
@@ -86,14 +90,16 @@ def _chunk(tab, want, names, lay) -> dict:
             t = t_ns * 1e-9
         else:
             t = raw.astype(float) * lay["ts"]
-    return dict(gyr=gyr, acc=acc, t=t, t_ns=t_ns)
+    return dict(gyr=gyr, acc=acc, t=t, t_ns=t_ns, mag=mag)
 
 
 def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_order="wxyz", chunk_rows=200_000,
-            read_kw: Optional[dict] = None, progress=None) -> dict:
+            read_kw: Optional[dict] = None, progress=None, mag: Optional[bool] = None, heading=None) -> dict:
     """:func:`dcmimu.estimate` over a CSV in chunks, the rows appended to ``output`` (CSV).
-    Returns a summary: samples, duration_s, dt statistics, skipped/predict-only/restarted
-    counts, the final gyro scale and the warnings (each said once)."""
+    ``mag``: use the magnetometer columns when there are any (None), never (False), or
+    require them (True); ``heading``: HeadingParams. Returns a summary: samples, duration_s, dt
+    statistics, skipped/predict-only/restarted counts, the final gyro scale, the magnetometer
+    counts when it was used, and the warnings (each said once)."""
     import pyarrow as pa
     import pyarrow.csv as pc
 
@@ -107,6 +113,7 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
     sum_dt = sum_dt2 = 0.0
     dts = []
     counts = dict(skipped=0, predict_only=0, restarted=0)
+    mag_counts = None
     said: list[str] = []
     layout: dict = {}
     tmp = f"{output}.part"
@@ -117,7 +124,11 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
                 raise InputError(f"{path}: no time column found; give the sampling rate (CLI: --rate HZ)")
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", DcmimuWarning)
-                res = estimate(ch["gyr"], ch["acc"], params=params, init=init, state=state, **timing)
+                m = ch["mag"] if mag is not False else None
+                if mag and m is None:
+                    raise InputError(f"{path}: --mag was asked for, but the file has no magnetometer columns (mx, my, mz)")
+                res = estimate(ch["gyr"], ch["acc"], params=params, init=init, state=state, mag=m,
+                               heading=heading if m is not None else None, **timing)
             for w in caught:
                 m = str(w.message)
                 if m not in said:
@@ -140,6 +151,14 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
             counts["skipped"] += len(res.skipped)
             counts["predict_only"] += len(res.predict_only)
             counts["restarted"] += len(res.restarted)
+            if res.mag_status is not None:
+                from dcmimu import heading as _h
+
+                mag_counts = mag_counts or dict(mag_samples=0, mag_disturbed=0, mag_hard_iron=0)
+                st = res.mag_status
+                mag_counts["mag_samples"] += int((st != _h.MAG_MISSING).sum())
+                mag_counts["mag_disturbed"] += int((st == _h.MAG_DISTURBED).sum())
+                mag_counts["mag_hard_iron"] += int((st == _h.MAG_HARD_IRON).sum())
             t_first = float(t_out[0]) if t_first is None else t_first
             t_last = float(t_out[-1])
             n += k
@@ -159,4 +178,4 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
     return dict(samples=n, duration_s=t_last - t_first, rate_hz=1.0 / med, jitter=std / med,
                 gyr_skipped=counts["skipped"], acc_missing=counts["predict_only"], restarted=counts["restarted"],
                 gyr_scale=None if state is None or params.gyr_scale_std == 0 else state.x[6:9].copy(),
-                warnings=said)
+                warnings=said, **(mag_counts or {}))
