@@ -36,10 +36,11 @@ def load():
 
     if BROAD.exists():
         rec = read(BROAD)
-        return rec.gyr, rec.acc, rec.rate, BROAD.name
+        return rec.gyr, rec.acc, rec.mag, rec.rate, BROAD.name
     rec = demo.load_sample()
     k = 4
-    return np.tile(rec.gyr, (k, 1)), np.tile(rec.acc, (k, 1)), rec.rate, f"shipped sample x{k}"
+    return (np.tile(rec.gyr, (k, 1)), np.tile(rec.acc, (k, 1)), np.tile(rec.mag, (k, 1)), rec.rate,
+            f"shipped sample x{k}")
 
 
 def main() -> None:
@@ -66,9 +67,10 @@ def main() -> None:
     import dcmimu
     from dcmimu.filter import _initial_state  # noqa: F401  (import cost outside the timings)
 
-    gyr, acc, rate, name = load()
+    gyr, acc, mag, rate, name = load()
     gyr = np.ascontiguousarray(gyr)
     acc = np.ascontiguousarray(acc)
+    mag = np.ascontiguousarray(mag)
     n = len(gyr)
     print(f"data: {name}, {n} samples at {rate:.1f} Hz")
     print(f"new process to first result, empty cache (import + compile): {compile_s:.2f} s")
@@ -97,7 +99,13 @@ def main() -> None:
         t = best(lambda: VQF(1.0 / rate).updateBatch(gyr, acc), args.repeat)
         rows.append(("vqf.VQF(Ts).updateBatch", t / n * 1e6))
     except ImportError:
+        VQF = None
         rows.append(("vqf (pip install vqf) not installed", float("nan")))
+    t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, mag=mag), args.repeat)
+    rows.append(("dcmimu.estimate, Params(), with mag (9D)", t / n * 1e6))
+    if VQF is not None:
+        t = best(lambda: VQF(1.0 / rate).updateBatch(gyr, acc, mag), args.repeat)
+        rows.append(("vqf.VQF(Ts).updateBatch with mag (9D)", t / n * 1e6))
 
     m = min(args.stream_samples, n)
     g1, a1 = gyr[:m], acc[:m]
@@ -110,6 +118,15 @@ def main() -> None:
             up(g, a, dt)
 
     rows.append(("DCMIMU.update (Python loop)", best(stream, args.repeat) / m * 1e6))
+    m1 = mag[:m]
+
+    def stream9():
+        f = dcmimu.DCMIMU()
+        up = f.update
+        for g, a, mm in zip(g1, a1, m1):
+            up(g, a, dt, mm)
+
+    rows.append(("DCMIMU.update with mag (Python loop)", best(stream9, args.repeat) / m * 1e6))
     try:
         import imufusion
 
@@ -125,6 +142,14 @@ def main() -> None:
                     up(g, a, dt)
 
         rows.append(("imufusion.Ahrs.update_no_magnetometer (Python loop)", best(fusion, args.repeat) / m * 1e6))
+
+        def fusion9():
+            ahrs = imufusion.Ahrs()
+            up = ahrs.update
+            for g, a, mm in zip(g1, a1, m1):
+                up(g, a, mm)
+
+        rows.append(("imufusion.Ahrs.update with mag (Python loop)", best(fusion9, args.repeat) / m * 1e6))
     except ImportError:
         rows.append(("imufusion (pip install imufusion) not installed", float("nan")))
 
@@ -139,6 +164,7 @@ def main() -> None:
     d = dict(rows)
     if "vqf.VQF(Ts).updateBatch" in d:
         print(f"\nbatch ratio dcmimu/VQF: {d['dcmimu.estimate, Params()'] / d['vqf.VQF(Ts).updateBatch']:.2f}")
+        print(f"batch ratio dcmimu/VQF with mag: {d['dcmimu.estimate, Params(), with mag (9D)'] / d['vqf.VQF(Ts).updateBatch with mag (9D)']:.2f}")
     k = "imufusion.Ahrs.update_no_magnetometer (Python loop)"
     if k in d:
         print(f"streaming ratio dcmimu/imufusion: {d['DCMIMU.update (Python loop)'] / d[k]:.2f}")

@@ -611,15 +611,37 @@ class DCMIMU:
         magnetometer sample has been given, :attr:`quat` and :attr:`yaw` are absolute and
         :attr:`mag_status` tells what became of the latest one.
         """
-        rc = self._update(gyr, acc, dt)
-        if mag is not None or self._hs[_hk.J_INIT] != 0.0:
-            m = _NAN3 if mag is None else _vec3("mag", mag)
-            st = self._st
-            _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], self._hq)
-            if self._hq[0] < 0.0:
-                self._hq *= -1.0
-            self._mag_status = _hk.step(self._hs, self._hc, self._hq, m, dt)
+        if mag is None and self._hs[_hk.J_INIT] == 0.0:
+            return self._update(gyr, acc, dt)
+        # both filters in one compiled call (the heading filter sees every sample once it started)
+        if mag is None:
+            mag = _NAN3
+        elif mag.__class__ is not _ndarray or mag.dtype.char != "d":
+            mag = _vec3("mag", mag)
+        if (gyr.__class__ is not _ndarray or gyr.dtype.char != "d" or acc.__class__ is not _ndarray
+                or acc.dtype.char != "d" or dt.__class__ is not float or not (H_MIN <= dt <= H_MAX)):
+            rc = self._update(gyr, acc, dt)  # checks and converts (or explains), then the heading step
+            self._mag_status = _hk.step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), float(dt))
+            return rc
+        try:
+            rc, self._mag_status = _hk.stream_update(self._buf, self._hs, self._hc, self._hq, gyr, acc, mag, dt)
+        except Exception:
+            rc = self._update(_vec3("gyr", gyr), _vec3("acc", acc), dt)
+            self._mag_status = _hk.step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), dt)
+            return rc
+        if rc < 0:
+            if rc == -1:
+                raise InputError(f"gyr, acc and mag must be 3 numbers each, got shapes {np.shape(gyr)}, "
+                                 f"{np.shape(acc)} and {np.shape(mag)}")
+            raise InputError(f"dt must be finite and > 0, got {dt!r}")
         return rc
+
+    def __q_rel(self) -> np.ndarray:
+        st = self._st
+        _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], self._hq)
+        if self._hq[0] < 0.0:
+            self._hq *= -1.0
+        return self._hq
 
     def _update(self, gyr: ArrayLike, acc: ArrayLike, dt: float) -> int:
         # fast path: float64 numpy arrays go straight to the kernel (one compiled version);

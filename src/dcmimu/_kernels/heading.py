@@ -28,8 +28,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
+
+from dcmimu._kernels import dcm as _dcm
+from dcmimu._kernels.layout import I_C, I_CY, I_SY
 
 # ---- state: (slot, length, meaning)
 HSTATE = (
@@ -62,6 +64,7 @@ HSTATE = (
     ("HIST_N", 1, "entries in HIST"),
     ("ROLLED", 1, "1 once the current disturbance has rolled delta back"),
     ("SINCE", 1, "time since the last disturbance of at least SETTLE_MIN_S ended, s"),
+    ("SCR", 69, "scratch within one step: R (9), pred, dm_dd, u, nu (3 each), P H^T (15), S^-1 (9), K (15), S (9)"),
 )
 
 HCONFIG = (
@@ -104,15 +107,18 @@ HCFG_LEN = len(HCONFIG)
 # the slot constants, by name (a slot missing from HSTATE or HCONFIG, or one not named here, fails at import)
 (J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
  J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
- J_ROLLED, J_SINCE) = (HSTATE_OFFSETS[n] for n in (
+ J_ROLLED, J_SINCE, J_SCR) = (HSTATE_OFFSETS[n] for n in (
     "INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N", "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ",
     "NACC", "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
-    "ROLLED", "SINCE"))
+    "ROLLED", "SINCE", "SCR"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
  D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_SETTLE_S) = (_CI[n] for n in (
     "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
     "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "SETTLE_S"))
+
+# scratch offsets inside SCR
+_S_R, _S_PRED, _S_DMDD, _S_U, _S_NU, _S_PHT, _S_SI, _S_K, _S_S = 0, 9, 12, 15, 18, 21, 36, 45, 60
 
 HIST_STEP_S = 0.25        #: period of the delta history, s
 ROLLBACK_AFTER_S = 3.0    #: a disturbance this long rolls delta back
@@ -212,24 +218,50 @@ def _window_std(hs, j_sum, j_sq):
 
 
 @njit(**_NB)
+def _inv3(S, Si):
+    """Si = S^-1 of a symmetric 3x3 S (cofactors); False when S is singular."""
+    a, b_, c = S[0, 0], S[0, 1], S[0, 2]
+    d, e, f = S[1, 1], S[1, 2], S[2, 2]
+    c00 = d * f - e * e
+    c01 = c * e - b_ * f
+    c02 = b_ * e - c * d
+    det = a * c00 + b_ * c01 + c * c02
+    if not (det > 0.0):
+        return False
+    inv = 1.0 / det
+    Si[0, 0] = c00 * inv
+    Si[0, 1] = Si[1, 0] = c01 * inv
+    Si[0, 2] = Si[2, 0] = c02 * inv
+    Si[1, 1] = (a * f - c * c) * inv
+    Si[1, 2] = Si[2, 1] = (b_ * c - a * e) * inv
+    Si[2, 2] = (a * d - b_ * b_) * inv
+    return True
+
+
+@njit(**_NB)
 def _update(hs, hc, dm_dd, nu, b, dt, rscale):
     """EKF update of x with the innovation nu (3) and H = [dm_dd, 0, I]. Returns the squared
     Mahalanobis distance (with one sample's noise SIGMA_REL) and whether the gate passed; the
-    update (with the noise density DENSITY_REL) is applied only then."""
+    update (with the noise density DENSITY_REL) is applied only then: x += K nu,
+    P -= K (P H^T)^T, symmetrised."""
     P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    sc = hs[J_SCR:J_SCR + 69]
+    PHt = sc[_S_PHT:_S_PHT + 15].reshape((NX, 3))
+    Si = sc[_S_SI:_S_SI + 9].reshape((3, 3))
+    K = sc[_S_K:_S_K + 15].reshape((NX, 3))
+    S = sc[_S_S:_S_S + 9].reshape((3, 3))
     r = (hc[D_DENSITY_REL] * b) ** 2 / dt
     r_gate = max(r, (hc[D_SIGMA_REL] * b) ** 2)
     r *= rscale
-    PHt = np.empty((NX, 3))  # P H^T: column j = P[:, XD] dm_dd[j] + P[:, XH + j]
     for i in range(NX):
         for j in range(3):
             PHt[i, j] = P[i, XD] * dm_dd[j] + P[i, XH + j]
-    S = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
             S[i, j] = dm_dd[i] * PHt[XD, j] + PHt[XH + i, j]
         S[i, i] += r_gate
-    Si = np.linalg.inv(S)
+    if not _inv3(S, Si):
+        return math.inf, False
     d2 = 0.0
     for i in range(3):
         for j in range(3):
@@ -239,20 +271,17 @@ def _update(hs, hc, dm_dd, nu, b, dt, rscale):
     if r != r_gate:
         for i in range(3):
             S[i, i] += r - r_gate
-        Si = np.linalg.inv(S)
-    K = PHt @ Si
-    for i in range(NX):
-        hs[J_X + i] += K[i, 0] * nu[0] + K[i, 1] * nu[1] + K[i, 2] * nu[2]
-    # Joseph form: P = (I - K H) P (I - K H)^T + r K K^T
-    A = np.eye(NX)
+        if not _inv3(S, Si):
+            return d2, False
     for i in range(NX):
         for j in range(3):
-            A[i, XD] -= K[i, j] * dm_dd[j]
-            A[i, XH + j] -= K[i, j]
-    Pn = A @ P @ A.T + r * (K @ K.T)
+            K[i, j] = PHt[i, 0] * Si[0, j] + PHt[i, 1] * Si[1, j] + PHt[i, 2] * Si[2, j]
+        hs[J_X + i] += K[i, 0] * nu[0] + K[i, 1] * nu[1] + K[i, 2] * nu[2]
     for i in range(NX):
-        for j in range(NX):
-            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+        for j in range(i, NX):
+            v = P[i, j] - (K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1] + K[i, 2] * PHt[j, 2])
+            w = P[j, i] - (K[j, 0] * PHt[i, 0] + K[j, 1] * PHt[i, 1] + K[j, 2] * PHt[i, 2])
+            P[i, j] = P[j, i] = 0.5 * (v + w)
     return d2, True
 
 
@@ -260,11 +289,12 @@ def _update(hs, hc, dm_dd, nu, b, dt, rscale):
 def step(hs, hc, q, m, dt):
     """One sample: q the DCM filter's q_rel (w, x, y, z), m the field (sensor frame, NaN if
     missing), dt in s. Returns the flag (USED, DISTURBED, NO_MAG, HARD_IRON, NEW_FIELD)."""
-    R = np.empty((3, 3))
+    sc = hs[J_SCR:J_SCR + 69]
+    R = sc[_S_R:_S_R + 9].reshape((3, 3))
     _rot(q, R)
     # how far the sensor turned since the previous sample
     dot = abs(q[0] * hs[J_QPREV] + q[1] * hs[J_QPREV + 1] + q[2] * hs[J_QPREV + 2] + q[3] * hs[J_QPREV + 3])
-    turned = 2.0 * math.acos(min(1.0, dot))
+    turned = 2.0 * math.sqrt(max(1.0 - dot * dot, 0.0))  # 2 sin(angle / 2): the angle, for the small turns of one step
     for i in range(4):
         hs[J_QPREV + i] = q[i]
     mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
@@ -284,10 +314,10 @@ def step(hs, hc, q, m, dt):
     r1 = -sd * mr0 + cd * mr1
     d0 = -sd * mr0 + cd * mr1
     d1 = -cd * mr0 - sd * mr1
-    pred = np.empty(3)   # R^T r + h
-    dm_dd = np.empty(3)
-    u = np.empty(3)      # m - h
-    nu = np.empty(3)
+    pred = sc[_S_PRED:_S_PRED + 3]   # R^T r + h
+    dm_dd = sc[_S_DMDD:_S_DMDD + 3]
+    u = sc[_S_U:_S_U + 3]            # m - h
+    nu = sc[_S_NU:_S_NU + 3]
     for i in range(3):
         pred[i] = R[0, i] * r0 + R[1, i] * r1 + R[2, i] * mr2 + hs[J_X + XH + i]
         dm_dd[i] = R[0, i] * d0 + R[1, i] * d1
@@ -301,7 +331,7 @@ def step(hs, hc, q, m, dt):
     ok = abs(un / b - 1.0) <= hc[D_NORM_TOL] and abs(dip - dip_ref) <= hc[D_DIP_TOL]
     if ok:
         rscale = 1.0
-        if hc[D_SETTLE_S] > 0.0:
+        if hc[D_SETTLE_S] > 0.0 and hs[J_SINCE] < 20.0 * hc[D_SETTLE_S]:
             rscale += 9.0 * math.exp(-hs[J_SINCE] / hc[D_SETTLE_S])
         d2, ok = _update(hs, hc, dm_dd, nu, b, dt, rscale)
         if hs[J_HOME] != 0.0 and hc[D_RECOVER] != 0.0 and _recover(hs, hc, R, u, r0, r1, b, dt, turned, not ok):
@@ -483,3 +513,18 @@ def run_batch(hs, hc, q, mag, h, decl, out_q, out_delta, out_std, out_flag):
         absolute(hs, q[k], decl, out_q[k])
         out_delta[k] = hs[J_X + XD]
         out_std[k] = math.sqrt(max(hs[J_P], 0.0))  # P[XD, XD]
+
+
+@njit(**_NB)
+def stream_update(buf, hs, hc, hq, g, a, m, h):
+    """One streaming step of both filters: the DCM filter on ``buf`` (state then configuration,
+    as :func:`dcmimu._kernels.dcm.stream_update`), then the heading filter on its orientation
+    (``hq`` receives q_rel). Returns (DCM status or a negative error, magnetometer flag)."""
+    rc = _dcm.stream_update(buf, g, a, h)
+    if rc < 0 or m.shape[0] != 3:
+        return (rc if rc < 0 else -1), NO_MAG
+    _dcm.quat_from_state(buf[I_C], buf[I_C + 1], buf[I_C + 2], buf[I_CY], buf[I_SY], hq)
+    if hq[0] < 0.0:
+        for i in range(4):
+            hq[i] = -hq[i]
+    return rc, step(hs, hc, hq, m, h)
