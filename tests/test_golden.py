@@ -65,3 +65,35 @@ def test_the_snapshot_sees_every_stage(golden):
     # the bias is learnt from a cold start to within 0.35 deg/s of the simulated one (the run ends
     # in motion, where the bias hold slows learning)
     assert np.abs(res.bias[-1] - np.radians([1.5, -0.8, 2.0])).max() < np.radians(0.35)
+
+
+@pytest.fixture(scope="module")
+def fresh_heading(golden):
+    mk = _maker()
+    out = {}
+    sim = tuple(golden[f"hsim_in/{k}"] for k in ("gyr", "acc", "dt", "mag"))
+    for rec, data in (("hsim", sim), ("hexcerpt", mk.excerpt_recording() + (mk.excerpt_mag(),))):
+        for k, v in mk.compute_heading(*data).items():
+            out[f"{rec}/{k}"] = v
+    return out
+
+
+@pytest.mark.parametrize("rec", ["hsim", "hexcerpt"])
+def test_heading_filter_matches_the_snapshot(golden, fresh_heading, rec):
+    keys = sorted(k for k in golden if k.startswith(rec + "/"))
+    assert keys and sorted(k for k in fresh_heading if k.startswith(rec + "/")) == keys
+    for k in keys:
+        np.testing.assert_allclose(fresh_heading[k], golden[k], rtol=1e-12, atol=1e-12, err_msg=k)
+
+
+def test_the_heading_snapshot_sees_every_mechanism(golden):
+    """The simulated heading recording exercises rejection, the hard-iron takeover and missing samples."""
+    from dcmimu import heading as H
+
+    st = golden["hsim/mag/mag_status"]
+    for flag in (H.MAG_USED, H.MAG_DISTURBED, H.MAG_MISSING):
+        assert (st == flag).any(), flag
+    from dcmimu.filter import estimate
+
+    full = estimate(golden["hsim_in/gyr"], golden["hsim_in/acc"], dt=golden["hsim_in/dt"], mag=golden["hsim_in/mag"])
+    assert (full.mag_status == H.MAG_HARD_IRON).any()

@@ -15,6 +15,10 @@ Two recordings:
 For each case the snapshot holds every ``STRIDE``-th row of every output (a wrong number
 anywhere propagates into the rows that follow), every ``COV_STRIDE``-th covariance and the
 final kernel state of the streaming filter (the 9-state covariance included).
+
+The heading filter (with a magnetometer) on the excerpt's real magnetometer and on a
+simulated handheld recording at 50 Hz (stored whole) with a magnet passed, a magnet attached
+for a while and a gap in the magnetometer: online, smoothed and streamed.
 """
 
 from __future__ import annotations
@@ -64,6 +68,42 @@ def excerpt_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     rec = load_sample()
     h = np.diff(rec.t, prepend=rec.t[0] - 1.0 / rec.rate) if rec.t is not None else np.full(len(rec), 1.0 / rec.rate)
     return rec.gyr, rec.acc, h
+
+
+def heading_sim_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """gyr, acc, dt, mag of the simulated heading recording (80 s at 50 Hz)."""
+    from dcmimu.simulate import platform_recording
+    from dcmimu.simulate.magnetic import AttachedMagnet, StationaryMagnet, measure_mag
+
+    sim = platform_recording("handheld", 50.0, "consumer", seed=3, duration_s=80.0)
+    mag = measure_mag(sim.truth, disturbances=[StationaryMagnet(15.0, 20.0), AttachedMagnet(45.0, 60.0)],
+                      every=2, seed=4).mag
+    mag[(sim.t > 65) & (sim.t < 70)] = np.nan
+    return sim.gyr, sim.acc, sim.dt, mag
+
+
+def compute_heading(gyr, acc, dt, mag) -> dict[str, np.ndarray]:
+    """The heading filter's snapshot arrays on one recording (keys ``case/field``)."""
+    import warnings
+
+    from dcmimu.filter import DCMIMU, estimate
+
+    out = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name, smooth in (("mag", False), ("mag_smooth", True)):
+            res = estimate(gyr, acc, dt=dt, mag=mag, smooth=smooth)
+            for f in ("quat", "yaw", "heading_std", "mag_status"):
+                out[f"{name}/{f}"] = np.asarray(getattr(res, f))[::STRIDE]
+    f = DCMIMU()
+    for k in range(gyr.shape[0]):
+        m = mag[k]
+        f.update(gyr[k], acc[k], dt[k], None if np.isnan(m[0]) else m)
+    from dcmimu._kernels.heading import J_SCR
+
+    out["mag/final_heading_state"] = f.get_state().heading[:J_SCR]  # the filter's state, not its scratch
+    out["mag/final_quat"] = f.quat
+    return out
 
 
 def cases() -> dict:
@@ -117,7 +157,18 @@ def snapshot() -> dict[str, np.ndarray]:
     for rec, (g, a, d) in (("sim", (gs, as_, ds)), ("excerpt", (ge, ae, de))):
         for k, v in compute(g, a, d).items():
             snap[f"{rec}/{k}"] = v
+    gh, ah, dh, mh = heading_sim_recording()
+    snap.update({"hsim_in/gyr": gh, "hsim_in/acc": ah, "hsim_in/dt": dh, "hsim_in/mag": mh})
+    for rec, data in (("hsim", (gh, ah, dh, mh)), ("hexcerpt", excerpt_recording() + (excerpt_mag(),))):
+        for k, v in compute_heading(*data).items():
+            snap[f"{rec}/{k}"] = v
     return snap
+
+
+def excerpt_mag() -> np.ndarray:
+    from dcmimu.experiments.demo import load_sample
+
+    return load_sample().mag
 
 
 def main() -> int:
