@@ -249,3 +249,19 @@ def test_a_large_csv_streamed_in_chunks_uses_the_magnetometer_the_same_way(tmp_p
     for ra, rb in zip(a[::89], b[::89]):
         for k in ra:
             assert abs(float(ra[k]) - float(rb[k])) <= 1e-5 * max(1.0, abs(float(ra[k]))), k  # float32 text
+
+
+def test_magnetometer_columns_of_zeros_and_a_sensor_that_never_turns(tmp_path):
+    t = np.arange(300) * 0.01
+    g, a = np.zeros((300, 3)), np.tile([0.0, 0.0, 9.81], (300, 1))
+    for name, m in (("zero.csv", np.zeros((300, 3))), ("still.csv", np.tile([20.0, 0.0, -40.0], (300, 1)))):
+        np.savetxt(tmp_path / name, np.column_stack([t, g, a, m]), delimiter=",",
+                   header="t,gx,gy,gz,ax,ay,az,mx,my,mz", comments="")
+    r = CliRunner().invoke(main, ["run", str(tmp_path / "zero.csv")])
+    assert r.exit_code == 0 and "no usable sample" in r.output and "magnetometer:" not in r.output
+    r = CliRunner().invoke(main, ["run", str(tmp_path / "zero.csv"), "--mag"])
+    assert r.exit_code == 2 and "no usable sample" in r.output
+    r = CliRunner().invoke(main, ["run", str(tmp_path / "still.csv")])
+    assert r.exit_code == 0 and "magnetometer:" in r.output
+    r = CliRunner().invoke(main, ["calibrate", "mag", str(tmp_path / "still.csv"), "-o", str(tmp_path / "c.json")])
+    assert r.exit_code == 2 and "too few directions" in r.output

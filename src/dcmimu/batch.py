@@ -83,6 +83,12 @@ class FileRun:
 STREAM_BYTES = int(os.environ.get("DCMIMU_STREAM_BYTES", 256 * 2**20))
 
 
+def _heading_usable(mag) -> bool:
+    from dcmimu.heading import usable
+
+    return usable(mag)
+
+
 def _summary(res, rec) -> dict:
     dt = np.asarray(res.dt)
     med = float(np.median(dt))
@@ -144,6 +150,13 @@ def process_file(path, output: Optional[str], options: Options = Options(),
         gyr, acc, mag = rec.gyr, rec.acc, rec.mag
         if options.mag is False:
             mag = None
+        elif mag is not None and not options.mag and not _heading_usable(mag):
+            warnings.warn(f"{path}: the magnetometer columns hold no usable sample (all zero or empty); the "
+                          "heading stays relative", DcmimuWarning, stacklevel=2)
+            mag = None
+        elif options.mag and mag is not None and not _heading_usable(mag):
+            raise InputError(f"{path}: --mag was asked for, but the magnetometer columns hold no usable sample "
+                             "(all zero or empty)")
         elif options.mag and mag is None:
             raise InputError(f"{path}: --mag was asked for, but this file has no magnetometer (CSV: mx, my, mz "
                              "columns; BROAD: imu_mag; ULog: vehicle_magnetometer or sensor_mag; ROS: one "

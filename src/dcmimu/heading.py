@@ -174,6 +174,14 @@ class HeadingRun:
     state: np.ndarray       #: the kernel state after the last sample
 
 
+def usable(mag: np.ndarray) -> bool:
+    """Whether a magnetometer array (N×3) has at least one finite, non-zero sample (loggers
+    without a magnetometer often write zeros in its columns)."""
+    m = np.asarray(mag, dtype=float)
+    size = np.linalg.norm(m, axis=1)
+    return bool((np.isfinite(size) & (size > 0)).any())
+
+
 def as_mag(mag, n: int, require_sample: bool = True) -> np.ndarray:
     """The magnetometer as an (n, 3) float64 array (rows of NaN = no sample), or InputError
     (also when no row is usable, unless ``require_sample`` is False: a later part of a recording)."""

@@ -381,7 +381,11 @@ class MagFit:
 
 
 def _directions_coverage(v: np.ndarray) -> float:
-    u = v / np.linalg.norm(v, axis=1, keepdims=True)
+    n = np.linalg.norm(v, axis=1)
+    keep = n > 1e-9 * max(float(n.max(initial=0.0)), 1e-300)
+    if keep.sum() < 3:
+        return 0.0  # (all samples alike: no direction at all)
+    u = v[keep] / n[keep, None]
     return float(np.linalg.eigvalsh(u.T @ u / len(u))[0])
 
 

@@ -114,6 +114,7 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
     dts = []
     counts = dict(skipped=0, predict_only=0, restarted=0)
     mag_counts = None
+    mag_off = False
     said: list[str] = []
     layout: dict = {}
     tmp = f"{output}.part"
@@ -124,9 +125,16 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
                 raise InputError(f"{path}: no time column found; give the sampling rate (CLI: --rate HZ)")
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", DcmimuWarning)
-                m = ch["mag"] if mag is not False else None
+                m = ch["mag"] if mag is not False and not mag_off else None
                 if mag and m is None:
                     raise InputError(f"{path}: --mag was asked for, but the file has no magnetometer columns (mx, my, mz)")
+                if m is not None and state is None and not mag:
+                    from dcmimu.heading import usable
+
+                    if not usable(m):  # a logger without a magnetometer, writing zeros in its columns
+                        warnings.warn(f"{path}: the magnetometer columns hold no usable sample at the start (all "
+                                      "zero or empty); the heading stays relative", DcmimuWarning, stacklevel=2)
+                        mag_off, m = True, None
                 res = estimate(ch["gyr"], ch["acc"], params=params, init=init, state=state, mag=m,
                                heading=heading if m is not None else None, **timing)
             for w in caught:
