@@ -32,6 +32,7 @@ from numba import njit
 
 from dcmimu._kernels import dcm as _dcm
 from dcmimu._kernels.layout import I_C, I_CY, I_SY
+from dcmimu._kernels.layout import _offsets  # the same (slot, length, meaning) declarations as the DCM state
 
 # ---- state: (slot, length, meaning)
 HSTATE = (
@@ -92,14 +93,6 @@ HCONFIG = (
     ("SETTLE_S", "after a disturbance of at least SETTLE_MIN_S the update's noise is inflated by "
                  "1 + 9 exp(-t / SETTLE_S) (a fading disturbance passes the tests before it is gone), s; 0 = off"),
 )
-
-
-def _offsets(decl):
-    off, n = {}, 0
-    for row in decl:
-        off[row[0]] = n
-        n += row[1]
-    return off, n
 
 
 HSTATE_OFFSETS, HST_LEN = _offsets(HSTATE)
