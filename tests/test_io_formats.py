@@ -217,7 +217,7 @@ def test_parquet_and_cli_options(tmp_path):
     tab = pq.read_table(out).to_pandas()
     assert tab["time_ns"].iloc[0] == 5_000_000_000 and len(tab) == N
     r = CliRunner().invoke(main, ["run", str(path), "--time-unit", "us", "--topic", "/imu"])
-    assert r.exit_code == 2 and "--topic applies to ULog and ROS" in r.output
+    assert r.exit_code == 2 and "topic applies to ULog and ROS bag files only (CLI: --topic)" in r.output
 
 
 def test_missing_extras_say_what_to_install(tmp_path, monkeypatch, ulog_file):

@@ -200,7 +200,7 @@ def test_cli_run_uses_the_magnetometer_and_calibrate_mag(tmp_path, turning):
     np.savetxt(nomag, np.column_stack([sim.t, sim.gyr, sim.acc]), delimiter=",", header="t,gx,gy,gz,ax,ay,az",
                comments="", fmt="%.9g")
     r = CliRunner().invoke(main, ["run", str(nomag), "--mag"])
-    assert r.exit_code == 2 and "has no magnetometer" in r.output
+    assert r.exit_code == 2 and "but this file has none" in r.output
     r = CliRunner().invoke(main, ["calibrate", "mag", str(nomag), "-o", str(tmp_path / "x.json")])
     assert r.exit_code == 2 and "no magnetometer" in r.output
     r = CliRunner().invoke(main, ["run", str(csv), "--declination", "500"])

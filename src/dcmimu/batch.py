@@ -155,10 +155,10 @@ def process_file(path, output: Optional[str], options: Options = Options(),
                           "heading stays relative", DcmimuWarning, stacklevel=2)
             mag = None
         elif options.mag and mag is not None and not _heading_usable(mag):
-            raise InputError(f"{path}: --mag was asked for, but the magnetometer columns hold no usable sample "
-                             "(all zero or empty)")
+            raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but its columns hold no "
+                             "usable sample (all zero or empty)")
         elif options.mag and mag is None:
-            raise InputError(f"{path}: --mag was asked for, but this file has no magnetometer (CSV: mx, my, mz "
+            raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but this file has none (CSV: mx, my, mz "
                              "columns; BROAD: imu_mag; ULog: vehicle_magnetometer or sensor_mag; ROS: one "
                              "sensor_msgs/MagneticField topic)")
         if options.calibration:

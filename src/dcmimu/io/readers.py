@@ -165,7 +165,7 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
         raise InputError(f"{p}: the file is empty")
     suffix = p.suffix.lower()
     if topic is not None and suffix != ".ulg" and not rosbag.is_rosbag(p):
-        raise InputError("--topic applies to ULog and ROS bag files only")
+        raise InputError("topic applies to ULog and ROS bag files only (CLI: --topic)")
     csv_like = not (suffix == ".ulg" or rosbag.is_rosbag(p) or suffix == ".mat" or suffix in HDF5_SUFFIXES)
     if csv_like and suffix not in CSV_SUFFIXES:
         raise InputError(f"{p}: unknown kind of file ({suffix}); dcmimu reads CSV/text ({', '.join(CSV_SUFFIXES[:-1])}), "
@@ -361,7 +361,7 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
     if delimiter is not None:
         delim = {"tab": "\t", "\\t": "\t", "space": " "}.get(delimiter, delimiter)
         if len(delim) != 1:
-            raise InputError(f"--delimiter must be one character (or tab, space), got {delimiter!r}")
+            raise InputError(f"delimiter must be one character (or tab, space; CLI: --delimiter), got {delimiter!r}")
     else:
         try:
             delim = csv.Sniffer().sniff("\n".join(lines[:20]), delimiters=",;\t ").delimiter
@@ -465,7 +465,7 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
         if m_hdr:
             from_header.append(f"magnetometer in {mu}")
     elif mag_unit is not None:
-        raise InputError(f"{p}: --mag-unit given but no magnetometer columns (mx, my, mz) found")
+        raise InputError(f"{p}: mag_unit given (CLI: --mag-unit) but no magnetometer columns (mx, my, mz) found")
     ref = mov = None
     if all(k in idx for k in ("rw", "rx", "ry", "rz")):
         ref = data[:, [idx["rw"], idx["rx"], idx["ry"], idx["rz"]]]
@@ -510,7 +510,8 @@ def _map_columns(p, header, width, columns) -> dict:
     if columns is not None:
         cols = list(columns)
         if len(cols) not in (6, 7):
-            raise InputError(f"--columns needs 6 (gx,gy,gz,ax,ay,az) or 7 (t,gx,...,az) entries, got {len(cols)}")
+            raise InputError(f"columns needs 6 (gx,gy,gz,ax,ay,az) or 7 (t,gx,...,az) entries (CLI: --columns), "
+                             f"got {len(cols)}")
         roles = ROLES if len(cols) == 7 else ROLES[1:]
         out = {}
         for role, c in zip(roles, cols):
@@ -520,7 +521,7 @@ def _map_columns(p, header, width, columns) -> dict:
                     raise InputError(f"{p}: column index {j} out of range (the file has {width} columns)")
             else:
                 if header is None:
-                    raise InputError(f"{p}: has no header line, so --columns must be 0-based indices")
+                    raise InputError(f"{p}: has no header line, so the columns must be 0-based indices (CLI: --columns)")
                 names = [h.strip() for h in header]
                 if c not in names:
                     raise InputError(f"{p}: no column named {c!r}; columns are: {', '.join(names)}")
@@ -531,7 +532,7 @@ def _map_columns(p, header, width, columns) -> dict:
         if width in (6, 7):
             roles = ROLES if width == 7 else ROLES[1:]
             return {r: i for i, r in enumerate(roles)}
-        raise InputError(f"{p}: no header line and {width} columns; name them with --columns "
+        raise InputError(f"{p}: no header line and {width} columns; name them with columns= (CLI: --columns) "
                          "(t,gx,gy,gz,ax,ay,az as names or 0-based indices)")
     normed = [_norm(h) for h in header]
     out = {}

@@ -58,7 +58,7 @@ def read_rosbag(p: pathlib.Path, topic: Optional[str] = None):
                 topics = sorted({c.topic + " (" + c.msgtype + ")" for c in reader.connections})
                 raise InputError(f"{p}: no sensor_msgs/Imu topic in this bag; topics: {', '.join(topics) or 'none'}")
             if len(names) > 1:
-                raise InputError(f"{p}: several IMU topics ({', '.join(names)}); choose one with --topic")
+                raise InputError(f"{p}: several IMU topics ({', '.join(names)}); choose one with topic= (CLI: --topic)")
         mags = [c for c in reader.connections if c.msgtype in MAG_TYPES]
         mag_topics = sorted({c.topic for c in mags})
         mags = mags if len(mag_topics) == 1 else []

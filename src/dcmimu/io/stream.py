@@ -127,7 +127,8 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
                 warnings.simplefilter("always", DcmimuWarning)
                 m = ch["mag"] if mag is not False and not mag_off else None
                 if mag and m is None:
-                    raise InputError(f"{path}: --mag was asked for, but the file has no magnetometer columns (mx, my, mz)")
+                    raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but the file has no "
+                                     "magnetometer columns (mx, my, mz)")
                 if m is not None and state is None and not mag:
                     from dcmimu.heading import usable
 

@@ -69,7 +69,7 @@ def read_ulog(p: pathlib.Path, topic: Optional[str] = None):
         try:
             instance = int(inst)
         except ValueError:
-            raise InputError(f"--topic {topic}:{inst}: the instance after ':' must be a number (0, 1, ...)") from None
+            raise InputError(f"topic {topic}:{inst}: the instance after ':' must be a number (0, 1, ...)") from None
     try:
         ul = ULog(str(p), message_name_filter_list=([topic] if topic else list(TOPICS)) + [REFERENCE]
                   + list(MAG_TOPICS))

@@ -30,9 +30,9 @@ def result_columns(res: Result, t: Optional[np.ndarray] = None, t_ns: Optional[n
                    frame: str = "enu", quat_order: str = "wxyz") -> dict:
     """Ordered name -> (N,) array of the result table (the time column first)."""
     if frame not in FRAMES:
-        raise InputError(f"--frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+        raise InputError(f"frame must be one of {', '.join(FRAMES)} (CLI: --frame), got {frame!r}")
     if quat_order not in ("wxyz", "xyzw"):
-        raise InputError(f"--quat-order must be wxyz or xyzw, got {quat_order!r}")
+        raise InputError(f"quat_order must be wxyz or xyzw (CLI: --quat-order), got {quat_order!r}")
     n = len(res)
     cols: dict = {}
     if t_ns is not None:
