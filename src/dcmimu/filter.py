@@ -136,14 +136,14 @@ class Result:
 
 
 def kernels_compiled() -> bool:
-    """Whether the compiled filter is already in numba's on-disk cache for this machine, so
-    that the first call does not compile it (about 15 s on a new machine). True when it cannot
-    be told."""
-    try:
-        index = _k.run_batch._cache._cache_file._index_path  # numba internals: guarded
+    """Whether the compiled filters (DCM and heading) are already in numba's on-disk cache for
+    this machine, so that the first call does not compile them (about 15 s on a new machine).
+    True when it cannot be told."""
+    try:  # numba internals: guarded
+        indexes = [fn._cache._cache_file._index_path for fn in (_k.run_batch, _hk.run_batch)]
     except AttributeError:
         return True
-    return os.path.exists(index)
+    return all(os.path.exists(i) for i in indexes)
 
 
 def _config(params: Optional[Params], init: str) -> tuple[Params, np.ndarray]:
