@@ -134,8 +134,8 @@ def test_a_magnet_attached_becomes_hard_iron():
     assert (res.mag_status == H.MAG_HARD_IRON).sum() >= 2     # taken on, and off again
     e = heading_err_deg(res, sim)
     assert e[(sim.t > s + 5) & (sim.t < s + 30)].max() < 1.0
-    # mutation: without the hard-iron candidate the magnet's 30 s are all disturbed
-    off = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(candidate_turn=0.0))
+    # mutation: without the hard-iron candidate (and the self-calibration) the magnet's 30 s are all disturbed
+    off = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(candidate_turn=0.0, self_cal_s=0.0))
     inside = (sim.t > s + 5) & (sim.t < s + 30)
     assert (off.mag_status[inside] == H.MAG_DISTURBED).mean() > 0.9
     assert (res.mag_status[inside] == H.MAG_USED).mean() > 0.9
@@ -225,3 +225,21 @@ def test_disturbance_margins_mark_the_edges_of_long_disturbances_only():
     st[85:88] = H.MAG_DISTURBED         # 0.2 s: too short
     m = H.disturbance_margins(st, dt, before_s=0.95, after_s=0.45)
     assert np.flatnonzero(m).tolist() == list(range(31, 40)) + list(range(75, 79))
+
+
+def test_a_magnetometer_never_calibrated_calibrates_itself():
+    """30 µT of hard iron nobody removed: the first sample's field is taken as the reference,
+    so every turn looks disturbed; the joint fit of field and hard iron over a window of turns
+    finds it and the heading is right from then on."""
+    sim = turned(platform_recording("handheld", 100.0, "industrial", seed=1))
+    mr = measure_mag(sim.truth, hard_iron=(30.0, -20.0, 25.0), seed=2)
+    res = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    k = np.flatnonzero(res.mag_status == H.MAG_HARD_IRON)
+    assert k.size >= 1 and sim.t[k[0]] < 30.0
+    e = heading_err_deg(res, sim)
+    assert e[sim.t > sim.t[k[0]] + 1.0].max() < 0.6
+    hr = H.run(estimate(sim.gyr, sim.acc, t=sim.t).quat, mr.mag, res.dt)
+    np.testing.assert_allclose(hr.state[HK.J_X + HK.XH:HK.J_X + HK.XH + 3], (30.0, -20.0, 25.0), atol=1.0)
+    # mutation: without the self-calibration the heading stays off
+    off = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(self_cal_s=0.0))
+    assert np.sqrt(np.mean(heading_err_deg(off, sim)[sim.t > 30] ** 2)) > 10.0

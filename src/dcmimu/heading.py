@@ -110,6 +110,12 @@ class HeadingParams:
         After a disturbance of at least 3 s the samples count less for a while: the update's
         noise is multiplied by 1 + 9·exp(−t / settle_s), t the time since it ended (s), since one
         that fades passes the tests before it is gone. 0 = off.
+    self_cal_s, self_cal_turn : float
+        Self-calibration of the hard iron: over windows of ``self_cal_s`` (s; 0 = off) in which
+        the sensor turns at least ``self_cal_turn`` (rad) and most samples are found disturbed,
+        the field and the hard iron are fitted jointly (m = Rᵀ v + h is linear in both, R from
+        the gyroscope); a fit that explains the samples and changes the hard iron is taken
+        over, heading included. It rescues a magnetometer that was never calibrated.
     """
 
     declination: float = 0.0
@@ -131,6 +137,8 @@ class HeadingParams:
     recover: bool = True
     rollback_s: float = 1.5
     settle_s: float = 3.0
+    self_cal_s: float = 10.0
+    self_cal_turn: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -159,7 +167,7 @@ class HeadingParams:
                    "GATE2": self.gate ** 2, "CAND_S": self.candidate_s, "CAND_STD_REL": self.candidate_std_rel,
                    "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s,
                    "RECOVER": 1.0 if self.recover else 0.0, "ROLLBACK_S": self.rollback_s,
-                   "SETTLE_S": self.settle_s}
+                   "SETTLE_S": self.settle_s, "SELF_S": self.self_cal_s, "SELF_TURN": self.self_cal_turn}
         return np.array([float(by_slot[row[0]]) for row in _hk.HCONFIG])
 
 

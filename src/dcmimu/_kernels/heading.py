@@ -65,7 +65,17 @@ HSTATE = (
     ("HIST_N", 1, "entries in HIST"),
     ("ROLLED", 1, "1 once the current disturbance has rolled delta back"),
     ("SINCE", 1, "time since the last disturbance of at least SETTLE_MIN_S ended, s"),
-    ("SCR", 69, "scratch within one step: R (9), pred, dm_dd, u, nu (3 each), P H^T (15), S^-1 (9), K (15), S (9)"),
+    ("SC_ATA", 21, "self-calibration window: upper triangle of A^T A of m = R^T v + h in (v, h) (6 unknowns)"),
+    ("SC_ATB", 6, "self-calibration window: A^T m"),
+    ("SC_BTB", 1, "self-calibration window: sum of |m|^2"),
+    ("SC_N", 1, "self-calibration window: samples"),
+    ("SC_T", 1, "self-calibration window: time, s"),
+    ("SC_ROT", 1, "self-calibration window: angle turned, rad"),
+    ("SC_DIST", 1, "self-calibration window: samples found disturbed"),
+    ("SC_NU2", 1, "self-calibration window: sum of the squared innovations of the current model"),
+    ("SCR", 166, "scratch within one step: R (9), pred, dm_dd, u, nu (3 each), P H^T (15), S^-1 (9), K (15), S (9), "
+                 "the self-calibration's matrix and its Cholesky factor (36 each), its solution (6), the turn (1), "
+                 "two columns of the inverse and a unit vector (6 each)"),
 )
 
 HCONFIG = (
@@ -90,6 +100,8 @@ HCONFIG = (
     ("RECOVER", "1 = take a heading discrepancy that holds at every orientation over (recovery after a drift)"),
     ("ROLLBACK_S", "when a disturbance has lasted ROLLBACK_AFTER_S, delta goes back to its value this long before "
                    "it was detected (a slowly growing disturbance passes the tests at first), s; 0 = off"),
+    ("SELF_S", "self-calibration: length of its windows, s; 0 = off"),
+    ("SELF_TURN", "self-calibration: least turn of the sensor over a window, rad"),
     ("SETTLE_S", "after a disturbance of at least SETTLE_MIN_S the update's noise is inflated by "
                  "1 + 9 exp(-t / SETTLE_S) (a fading disturbance passes the tests before it is gone), s; 0 = off"),
 )
@@ -100,18 +112,23 @@ HCFG_LEN = len(HCONFIG)
 # the slot constants, by name (a slot missing from HSTATE or HCONFIG, or one not named here, fails at import)
 (J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
  J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
- J_ROLLED, J_SINCE, J_SCR) = (HSTATE_OFFSETS[n] for n in (
+ J_ROLLED, J_SINCE, J_SC_ATA, J_SC_ATB, J_SC_BTB, J_SC_N, J_SC_T, J_SC_ROT, J_SC_DIST, J_SC_NU2, J_SCR) = (
+    HSTATE_OFFSETS[n] for n in (
     "INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N", "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ",
     "NACC", "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
-    "ROLLED", "SINCE", "SCR"))
+    "ROLLED", "SINCE", "SC_ATA", "SC_ATB", "SC_BTB", "SC_N", "SC_T", "SC_ROT", "SC_DIST", "SC_NU2", "SCR"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
- D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_SETTLE_S) = (_CI[n] for n in (
+ D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_SELF_S, D_SELF_TURN, D_SETTLE_S) = (
+    _CI[n] for n in (
     "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
-    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "SETTLE_S"))
+    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "SELF_S", "SELF_TURN", "SETTLE_S"))
 
 # scratch offsets inside SCR
-_S_R, _S_PRED, _S_DMDD, _S_U, _S_NU, _S_PHT, _S_SI, _S_K, _S_S = 0, 9, 12, 15, 18, 21, 36, 45, 60
+_S_R, _S_PRED, _S_DMDD, _S_U, _S_NU, _S_PHT, _S_SI, _S_K, _S_S, _S_M, _S_L, _S_TH, _S_TURN, _S_C0, _S_C1, _S_E = (
+    0, 9, 12, 15, 18, 21, 36, 45, 60, 69, 105, 141, 147, 148, 154, 160)
+SELF_GAIN = 4.0  #: a self-calibration must explain the window this many times better than the current model
+SELF_DELTA_STD = math.radians(1.0)  #: a self-calibration must pin the heading down to this (1 sigma), rad
 
 HIST_STEP_S = 0.25        #: period of the delta history, s
 ROLLBACK_AFTER_S = 3.0    #: a disturbance this long rolls delta back
@@ -238,7 +255,7 @@ def _update(hs, hc, dm_dd, nu, b, dt, rscale):
     update (with the noise density DENSITY_REL) is applied only then: x += K nu,
     P -= K (P H^T)^T, symmetrised."""
     P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
-    sc = hs[J_SCR:J_SCR + 69]
+    sc = hs[J_SCR:J_SCR + 166]
     PHt = sc[_S_PHT:_S_PHT + 15].reshape((NX, 3))
     Si = sc[_S_SI:_S_SI + 9].reshape((3, 3))
     K = sc[_S_K:_S_K + 15].reshape((NX, 3))
@@ -282,12 +299,165 @@ def _update(hs, hc, dm_dd, nu, b, dt, rscale):
 def step(hs, hc, q, m, dt):
     """One sample: q the DCM filter's q_rel (w, x, y, z), m the field (sensor frame, NaN if
     missing), dt in s. Returns the flag (USED, DISTURBED, NO_MAG, HARD_IRON, NEW_FIELD)."""
-    sc = hs[J_SCR:J_SCR + 69]
+    flag = _step_core(hs, hc, q, m, dt)
+    if hc[D_SELF_S] > 0.0 and flag != NO_MAG and hs[J_INIT] != 0.0:
+        if _self_calibrate(hs, hc, m, dt, flag):
+            flag = HARD_IRON
+    return flag
+
+
+@njit(**_NB)
+def _self_calibrate(hs, hc, m, dt, flag):
+    """Joint heading and hard-iron fit over a window, for a magnetometer whose hard iron is not
+    known (never calibrated, or changed): with the relative orientation R from the gyroscope,
+    m = R^T v + h is linear in the field v (relative navigation frame) and h. When the window
+    has turned enough, most of its samples were found disturbed, and the fit explains them
+    (residual within the candidate tolerance), its v and h are taken over. Returns True then."""
+    R = hs[J_SCR + _S_R:J_SCR + _S_R + 9].reshape((3, 3))
+    ata = hs[J_SC_ATA:J_SC_ATA + 21]
+    atb = hs[J_SC_ATB:J_SC_ATB + 6]
+    for i in range(3):   # the row of m_i: (R[0, i], R[1, i], R[2, i], e_i)
+        row = (R[0, i], R[1, i], R[2, i], 1.0 if i == 0 else 0.0, 1.0 if i == 1 else 0.0, 1.0 if i == 2 else 0.0)
+        k = 0
+        for a in range(6):
+            ra = row[a]
+            atb[a] += ra * m[i]
+            for c in range(a, 6):
+                ata[k] += ra * row[c]
+                k += 1
+    hs[J_SC_BTB] += m[0] * m[0] + m[1] * m[1] + m[2] * m[2]
+    hs[J_SC_N] += 1.0
+    hs[J_SC_T] += dt
+    hs[J_SC_ROT] += hs[J_SCR + _S_TURN]
+    if flag == DISTURBED:
+        hs[J_SC_DIST] += 1.0
+    nu = hs[J_SCR + _S_NU:J_SCR + _S_NU + 3]
+    hs[J_SC_NU2] += nu[0] * nu[0] + nu[1] * nu[1] + nu[2] * nu[2]
+    if hs[J_SC_T] < hc[D_SELF_S]:
+        return False
+    n = hs[J_SC_N]
+    enough = hs[J_SC_ROT] >= hc[D_SELF_TURN] and hs[J_SC_DIST] >= 0.5 * n
+    done = False
+    if enough:
+        done = _self_solve(hs, hc, n)
+    for i in range(21):
+        ata[i] = 0.0
+    for i in range(6):
+        atb[i] = 0.0
+    hs[J_SC_BTB] = hs[J_SC_N] = hs[J_SC_T] = hs[J_SC_ROT] = hs[J_SC_DIST] = hs[J_SC_NU2] = 0.0
+    return done
+
+
+@njit(**_NB)
+def _chol_solve(L, b, x):
+    """x = (L L^T)^-1 b for the 6x6 lower factor L."""
+    for i in range(6):
+        v = b[i]
+        for q in range(i):
+            v -= L[i, q] * x[q]
+        x[i] = v / L[i, i]
+    for i in range(5, -1, -1):
+        v = x[i]
+        for q in range(i + 1, 6):
+            v -= L[q, i] * x[q]
+        x[i] = v / L[i, i]
+
+
+@njit(**_NB)
+def _self_solve(hs, hc, n):
+    """Solve the window's normal equations (a little ridge for what the turns left undetermined)
+    and take the fit over if it explains the samples and changes the hard iron."""
+    M = hs[J_SCR + _S_M:J_SCR + _S_M + 36].reshape((6, 6))
+    ata = hs[J_SC_ATA:J_SC_ATA + 21]
+    k = 0
+    tr = 0.0
+    for a in range(6):
+        for c in range(a, 6):
+            M[a, c] = M[c, a] = ata[k]
+            k += 1
+        tr += M[a, a]
+    ridge = 1e-6 * tr / 6.0
+    # Cholesky of M + ridge I, then the solve
+    L = hs[J_SCR + _S_L:J_SCR + _S_L + 36].reshape((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            v = M[i, j] + (ridge if i == j else 0.0)
+            for q in range(j):
+                v -= L[i, q] * L[j, q]
+            if i == j:
+                if v <= 0.0:
+                    return False
+                L[i, i] = math.sqrt(v)
+            else:
+                L[i, j] = v / L[j, j]
+    th = hs[J_SCR + _S_TH:J_SCR + _S_TH + 6]
+    atb = hs[J_SC_ATB:J_SC_ATB + 6]
+    _chol_solve(L, atb, th)
+    # residual of the fit: |m|^2 - 2 th.A^T m + th^T A^T A th
+    rss = hs[J_SC_BTB]
+    for a in range(6):
+        rss -= 2.0 * th[a] * atb[a]
+        for c in range(6):
+            rss += th[a] * M[a, c] * th[c]
+    bv = math.sqrt(th[0] * th[0] + th[1] * th[1] + th[2] * th[2])
+    bh = math.hypot(th[0], th[1])
+    if not (bv > 0.0 and bh > 0.05 * bv):
+        return False
+    sigma = math.sqrt(max(rss, 0.0) / (3.0 * n))
+    tol = hc[D_CAND_STD_REL] * bv
+    # how well the window's turns determine the heading: the fit's variance of atan2(v1, v0)
+    c0 = hs[J_SCR + _S_C0:J_SCR + _S_C0 + 6]
+    c1 = hs[J_SCR + _S_C1:J_SCR + _S_C1 + 6]
+    e = hs[J_SCR + _S_E:J_SCR + _S_E + 6]
+    for i in range(6):
+        e[i] = 0.0
+    e[0] = 1.0
+    _chol_solve(L, e, c0)
+    e[0] = 0.0
+    e[1] = 1.0
+    _chol_solve(L, e, c1)
+    g0, g1 = -th[1] / (bh * bh), th[0] / (bh * bh)
+    var_delta = max(sigma, hc[D_SIGMA_REL] * bv) ** 2 * (g0 * g0 * c0[0] + 2.0 * g0 * g1 * c0[1] + g1 * g1 * c1[1])
+    if not (var_delta <= SELF_DELTA_STD ** 2):
+        return False
+    dh = math.sqrt((th[3] - hs[J_X + XH]) ** 2 + (th[4] - hs[J_X + XH + 1]) ** 2 + (th[5] - hs[J_X + XH + 2]) ** 2)
+    # it must explain the samples, far better than the current model does (a room whose field
+    # varies from place to place also leaves the current model disturbed, but a fit of it only
+    # halves the misfit), and move the hard iron by more than a calibration leaves
+    current = math.sqrt(hs[J_SC_NU2] / (3.0 * n))
+    if sigma > tol or sigma * SELF_GAIN > current or dh <= 2.0 * tol:
+        return False
+    # take it over: v = Rz(-delta) (0, B_h, B_v), and h
+    hs[J_X + XD] = 0.5 * math.pi - math.atan2(th[1], th[0])
+    for i in range(3):
+        hs[J_X + XH + i] = th[3 + i]
+    hs[J_MREF] = 0.0
+    hs[J_MREF + 1] = bh
+    hs[J_MREF + 2] = th[2]
+    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    P[:, :] = 0.0
+    P[XD, XD] = var_delta
+    P[XB, XB] = hc[D_BETA_STD0] ** 2
+    for i in range(3):
+        P[XH + i, XH + i] = sigma * sigma / 4.0 + (hc[D_H_STD0_REL] * bv) ** 2
+    hs[J_HOME] = 1.0
+    hs[J_DIST_T] = 0.0
+    hs[J_NACC] += 1.0
+    _clear_window(hs)
+    _clear_gate(hs)
+    return True
+
+
+@njit(**_NB)
+def _step_core(hs, hc, q, m, dt):
+    """:func:`step` without the self-calibration."""
+    sc = hs[J_SCR:J_SCR + 166]
     R = sc[_S_R:_S_R + 9].reshape((3, 3))
     _rot(q, R)
     # how far the sensor turned since the previous sample
     dot = abs(q[0] * hs[J_QPREV] + q[1] * hs[J_QPREV + 1] + q[2] * hs[J_QPREV + 2] + q[3] * hs[J_QPREV + 3])
     turned = 2.0 * math.sqrt(max(1.0 - dot * dot, 0.0))  # 2 sin(angle / 2): the angle, for the small turns of one step
+    hs[J_SCR + _S_TURN] = turned
     for i in range(4):
         hs[J_QPREV + i] = q[i]
     mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
