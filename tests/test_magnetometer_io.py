@@ -76,19 +76,21 @@ def test_broad_excerpt_ships_its_magnetometer():
     assert e.heading < 2.0   # absolute heading against the optical reference (measured 1.07)
 
 
-def test_ulog_magnetometer_is_converted_to_flu_microtesla(tmp_path):
+@pytest.mark.parametrize("topic", ["vehicle_magnetometer", "sensor_mag"])
+def test_ulog_magnetometer_is_converted_to_flu_microtesla(tmp_path, topic):
     pytest.importorskip("pyulog")
     g, a = _motion()
     p = tmp_path / "mag.ulg"
     mag_frd = np.array([0.2, -0.05, 0.4])  # gauss, FRD
-    fields = [("uint64_t", "timestamp"), ("float[3]", "magnetometer_ga")]
+    fields = [("uint64_t", "timestamp")] + ([("float[3]", "magnetometer_ga")] if topic == "vehicle_magnetometer"
+                                            else [("float", "x"), ("float", "y"), ("float", "z")])
     rows = [(T0_US + 20_000 * k + 1_000, *mag_frd) for k in range(25)]  # 50 Hz beside the 200 Hz IMU
-    write_ulog(p, {"sensor_combined": (SENSOR_COMBINED, _sc_rows(g, a)), "vehicle_magnetometer": (fields, rows)})
+    write_ulog(p, {"sensor_combined": (SENSOR_COMBINED, _sc_rows(g, a)), topic: (fields, rows)})
     rec = read(p)
     have = np.isfinite(rec.mag).all(axis=1)
     assert have.sum() == 25
     np.testing.assert_allclose(rec.mag[have][0], [20.0, 5.0, -40.0], rtol=1e-6)  # ×100, y and z negated
-    assert "magnetometer vehicle_magnetometer" in rec.source
+    assert f"magnetometer {topic}" in rec.source
 
 
 @pytest.mark.parametrize("version", [1, 2])
