@@ -108,6 +108,9 @@ def test_first_run_says_once_that_it_compiles(tmp_path, monkeypatch):
         assert r.exit_code == 0, r.output
         assert ("compiling the filter" in r.stderr) is expect
         assert "compiling" not in r.stdout
+        # a mistake in the input is said first, and alone: nothing is compiled for it
+        r = runner.invoke(main, ["run", str(tmp_path / "none.csv")])
+        assert r.exit_code == 2 and "compiling" not in r.stderr
 
 
 def test_kernels_compiled_looks_at_the_cache(tmp_path):

@@ -207,10 +207,11 @@ def main(ctx: click.Context) -> None:
     The DCM-IMU Kalman filter of Hyyti & Visala (2015). Start with `dcmimu demo`,
     then `dcmimu run YOUR_LOG.csv`. Units inside are SI: rad/s, m/s^2, s.
     """
-    from dcmimu.filter import kernels_compiled
+    import dcmimu.filter as _filter
 
-    if ctx.invoked_subcommand in _FILTER_COMMANDS and not kernels_compiled():
-        click.echo("dcmimu: compiling the filter for this machine (first run only, about 15 s) ...", err=True)
+    if ctx.invoked_subcommand in _FILTER_COMMANDS:  # said when the filter is first run, if it must compile
+        _filter.on_first_compile = lambda: click.echo(
+            "dcmimu: compiling the filter for this machine (first run only, about 15 s) ...", err=True)
 
 
 @main.command(epilog=EXAMPLES_RUN)

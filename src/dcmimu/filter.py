@@ -135,6 +135,23 @@ class Result:
         return to_dataframe(self, t=t, frame=frame, quat_order=quat_order)
 
 
+#: Called once, without arguments, right before this process first runs the compiled filters
+#: while they are not yet in numba's cache (so after the inputs were checked: a user mistake
+#: is reported first). The CLI sets it to say on stderr that it is compiling; the library
+#: itself never prints.
+on_first_compile: Optional[Callable[[], None]] = None
+
+
+def before_kernels() -> None:
+    """Call :data:`on_first_compile` (once) if the filters still have to be compiled."""
+    global on_first_compile
+    cb = on_first_compile
+    if cb is not None:
+        on_first_compile = None
+        if not kernels_compiled():
+            cb()
+
+
 def kernels_compiled() -> bool:
     """Whether the compiled filters (DCM and heading) are already in numba's on-disk cache for
     this machine, so that the first call does not compile them (about 15 s on a new machine).
@@ -404,6 +421,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     if m is None and state is not None and state.heading is not None:
         raise InputError("this state comes from a run with a magnetometer: pass mag= for the next part too")
     st = _initial_state(params) if state is None else _raw_from_state(state, cfg)
+    before_kernels()
     if smooth:
         res = _smooth(st, cfg, params, g, a, h, cov, progress)
         return res if m is None else _with_heading(res, _heading.smooth(res.quat, m, h, heading))
@@ -591,6 +609,7 @@ class DCMIMU:
         self._hs = np.zeros(_hk.HST_LEN)
         self._hq = np.empty(4)  # scratch: q_rel of the latest step
         self._mag_status = _hk.NO_MAG
+        before_kernels()
 
     @property
     def params(self) -> Params:

@@ -349,6 +349,33 @@ def _self_calibrate(hs, hc, m, dt, flag):
 
 
 @njit(**_NB)
+def _self_factor(hs, M, L):
+    """M = the window's A^T A, and L the Cholesky factor of M + ridge I (the ridge, 1e-6 of the
+    mean diagonal, for what the turns left undetermined). False when it is not positive."""
+    ata = hs[J_SC_ATA:J_SC_ATA + 21]
+    k = 0
+    tr = 0.0
+    for a in range(6):
+        for c in range(a, 6):
+            M[a, c] = M[c, a] = ata[k]
+            k += 1
+        tr += M[a, a]
+    ridge = 1e-6 * tr / 6.0
+    for i in range(6):
+        for j in range(i + 1):
+            v = M[i, j] + (ridge if i == j else 0.0)
+            for q in range(j):
+                v -= L[i, q] * L[j, q]
+            if i == j:
+                if v <= 0.0:
+                    return False
+                L[i, i] = math.sqrt(v)
+            else:
+                L[i, j] = v / L[j, j]
+    return True
+
+
+@njit(**_NB)
 def _chol_solve(L, b, x):
     """x = (L L^T)^-1 b for the 6x6 lower factor L."""
     for i in range(6):
@@ -368,28 +395,9 @@ def _self_solve(hs, hc, n):
     """Solve the window's normal equations (a little ridge for what the turns left undetermined)
     and take the fit over if it explains the samples and changes the hard iron."""
     M = hs[J_SCR + _S_M:J_SCR + _S_M + 36].reshape((6, 6))
-    ata = hs[J_SC_ATA:J_SC_ATA + 21]
-    k = 0
-    tr = 0.0
-    for a in range(6):
-        for c in range(a, 6):
-            M[a, c] = M[c, a] = ata[k]
-            k += 1
-        tr += M[a, a]
-    ridge = 1e-6 * tr / 6.0
-    # Cholesky of M + ridge I, then the solve
     L = hs[J_SCR + _S_L:J_SCR + _S_L + 36].reshape((6, 6))
-    for i in range(6):
-        for j in range(i + 1):
-            v = M[i, j] + (ridge if i == j else 0.0)
-            for q in range(j):
-                v -= L[i, q] * L[j, q]
-            if i == j:
-                if v <= 0.0:
-                    return False
-                L[i, i] = math.sqrt(v)
-            else:
-                L[i, j] = v / L[j, j]
+    if not _self_factor(hs, M, L):
+        return False
     th = hs[J_SCR + _S_TH:J_SCR + _S_TH + 6]
     atb = hs[J_SC_ATB:J_SC_ATB + 6]
     _chol_solve(L, atb, th)
@@ -427,7 +435,13 @@ def _self_solve(hs, hc, n):
     current = math.sqrt(hs[J_SC_NU2] / (3.0 * n))
     if sigma > tol or sigma * SELF_GAIN > current or dh <= 2.0 * tol:
         return False
-    # take it over: v = Rz(-delta) (0, B_h, B_v), and h
+    _self_take_over(hs, hc, th, bh, bv, sigma, var_delta)
+    return True
+
+
+@njit(**_NB)
+def _self_take_over(hs, hc, th, bh, bv, sigma, var_delta):
+    """The self-calibration's fit th = (v, h) becomes the state: v = Rz(-delta) (0, B_h, B_v)."""
     hs[J_X + XD] = 0.5 * math.pi - math.atan2(th[1], th[0])
     for i in range(3):
         hs[J_X + XH + i] = th[3 + i]
@@ -445,7 +459,6 @@ def _self_solve(hs, hc, n):
     hs[J_NACC] += 1.0
     _clear_window(hs)
     _clear_gate(hs)
-    return True
 
 
 @njit(**_NB)
@@ -454,12 +467,7 @@ def _step_core(hs, hc, q, m, dt):
     sc = hs[J_SCR:J_SCR + 166]
     R = sc[_S_R:_S_R + 9].reshape((3, 3))
     _rot(q, R)
-    # how far the sensor turned since the previous sample
-    dot = abs(q[0] * hs[J_QPREV] + q[1] * hs[J_QPREV + 1] + q[2] * hs[J_QPREV + 2] + q[3] * hs[J_QPREV + 3])
-    turned = 2.0 * math.sqrt(max(1.0 - dot * dot, 0.0))  # 2 sin(angle / 2): the angle, for the small turns of one step
-    hs[J_SCR + _S_TURN] = turned
-    for i in range(4):
-        hs[J_QPREV + i] = q[i]
+    turned = _turned(hs, q)
     mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
     b = math.sqrt(mr0 * mr0 + mr1 * mr1 + mr2 * mr2)
     if hs[J_INIT] != 0.0:
@@ -472,26 +480,12 @@ def _step_core(hs, hc, q, m, dt):
     hs[J_WIN_ROT] += turned
     delta = hs[J_X + XD]
     cd, sd = math.cos(delta), math.sin(delta)
-    # the reference in the relative navigation frame, r = Rz(-delta) m_ref, and dr/d(delta)
-    r0 = cd * mr0 + sd * mr1
-    r1 = -sd * mr0 + cd * mr1
-    d0 = -sd * mr0 + cd * mr1
-    d1 = -cd * mr0 - sd * mr1
-    pred = sc[_S_PRED:_S_PRED + 3]   # R^T r + h
-    dm_dd = sc[_S_DMDD:_S_DMDD + 3]
-    u = sc[_S_U:_S_U + 3]            # m - h
-    nu = sc[_S_NU:_S_NU + 3]
-    for i in range(3):
-        pred[i] = R[0, i] * r0 + R[1, i] * r1 + R[2, i] * mr2 + hs[J_X + XH + i]
-        dm_dd[i] = R[0, i] * d0 + R[1, i] * d1
-        u[i] = m[i] - hs[J_X + XH + i]
-        nu[i] = m[i] - pred[i]
+    r0, r1 = _predict_field(hs, R, m, cd, sd)
+    pred, dm_dd = sc[_S_PRED:_S_PRED + 3], sc[_S_DMDD:_S_DMDD + 3]
+    u, nu = sc[_S_U:_S_U + 3], sc[_S_NU:_S_NU + 3]
     # disturbance tests: norm and dip of m - h (independent of the heading), then the innovation
-    un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
     up = R[2, 0] * u[0] + R[2, 1] * u[1] + R[2, 2] * u[2]
-    dip = math.atan2(-up, math.sqrt(max(un * un - up * up, 0.0)))
-    dip_ref = math.atan2(-mr2, math.hypot(mr0, mr1))
-    ok = abs(un / b - 1.0) <= hc[D_NORM_TOL] and abs(dip - dip_ref) <= hc[D_DIP_TOL]
+    ok = _fits_reference(hs, hc, u, up, b)
     if ok:
         rscale = 1.0
         if hc[D_SETTLE_S] > 0.0 and hs[J_SINCE] < 20.0 * hc[D_SETTLE_S]:
@@ -502,28 +496,75 @@ def _step_core(hs, hc, q, m, dt):
     else:
         _clear_gate(hs)
     if ok:
-        if hs[J_DIST_T] >= SETTLE_MIN_S:
-            hs[J_SINCE] = 0.0
-        hs[J_SINCE] += dt
-        hs[J_DIST_T] = 0.0
-        hs[J_ROLLED] = 0.0
-        _remember(hs, dt)
-        _clear_window(hs)
-        tau = hc[D_REF_TAU_S]
-        if tau > 0.0:
-            # learn the size of the horizontal and vertical parts, never the reference's direction
-            delta = hs[J_X + XD]
-            cd, sd = math.cos(delta), math.sin(delta)
-            e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
-            e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
-            k = 1.0 - math.exp(-dt / tau)
-            bh = math.hypot(mr0, mr1)
-            bh_new = bh + k * (math.hypot(cd * e0 - sd * e1, sd * e0 + cd * e1) - bh)
-            hs[J_MREF] = mr0 * bh_new / bh
-            hs[J_MREF + 1] = mr1 * bh_new / bh
-            hs[J_MREF + 2] = mr2 + k * (up - mr2)
+        _used(hs, hc, R, u, up, dt)
         return USED
     return _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd)
+
+
+@njit(**_NB)
+def _turned(hs, q):
+    """The angle the sensor turned since the previous sample (rad); q kept for the next."""
+    dot = abs(q[0] * hs[J_QPREV] + q[1] * hs[J_QPREV + 1] + q[2] * hs[J_QPREV + 2] + q[3] * hs[J_QPREV + 3])
+    turned = 2.0 * math.sqrt(max(1.0 - dot * dot, 0.0))  # 2 sin(angle / 2): the angle, for the small turns of one step
+    hs[J_SCR + _S_TURN] = turned
+    for i in range(4):
+        hs[J_QPREV + i] = q[i]
+    return turned
+
+
+@njit(**_NB)
+def _predict_field(hs, R, m, cd, sd):
+    """Into the scratch: the predicted field R^T Rz(-delta) m_ref + h, its derivative by delta,
+    u = m - h and the innovation. Returns (r0, r1): Rz(-delta) m_ref's horizontal part."""
+    sc = hs[J_SCR:J_SCR + 166]
+    mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
+    r0 = cd * mr0 + sd * mr1
+    r1 = -sd * mr0 + cd * mr1
+    d0, d1 = r1, -r0   # d/d(delta) of (r0, r1)
+    for i in range(3):
+        h = hs[J_X + XH + i]
+        sc[_S_PRED + i] = R[0, i] * r0 + R[1, i] * r1 + R[2, i] * mr2 + h
+        sc[_S_DMDD + i] = R[0, i] * d0 + R[1, i] * d1
+        sc[_S_U + i] = m[i] - h
+        sc[_S_NU + i] = m[i] - sc[_S_PRED + i]
+    return r0, r1
+
+
+@njit(**_NB)
+def _fits_reference(hs, hc, u, up, b):
+    """Whether u = m - h has the reference's size and dip (within NORM_TOL and DIP_TOL)."""
+    mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
+    un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    dip = math.atan2(-up, math.sqrt(max(un * un - up * up, 0.0)))
+    dip_ref = math.atan2(-mr2, math.hypot(mr0, mr1))
+    return abs(un / b - 1.0) <= hc[D_NORM_TOL] and abs(dip - dip_ref) <= hc[D_DIP_TOL]
+
+
+@njit(**_NB)
+def _used(hs, hc, R, u, up, dt):
+    """Bookkeeping after a sample was used, and the reference's sizes learnt from it (never its
+    direction)."""
+    if hs[J_DIST_T] >= SETTLE_MIN_S:
+        hs[J_SINCE] = 0.0
+    hs[J_SINCE] += dt
+    hs[J_DIST_T] = 0.0
+    hs[J_ROLLED] = 0.0
+    _remember(hs, dt)
+    _clear_window(hs)
+    tau = hc[D_REF_TAU_S]
+    if tau <= 0.0:
+        return
+    mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
+    delta = hs[J_X + XD]
+    cd, sd = math.cos(delta), math.sin(delta)
+    e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
+    e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
+    k = 1.0 - math.exp(-dt / tau)
+    bh = math.hypot(mr0, mr1)
+    bh_new = bh + k * (math.hypot(cd * e0 - sd * e1, sd * e0 + cd * e1) - bh)
+    hs[J_MREF] = mr0 * bh_new / bh
+    hs[J_MREF + 1] = mr1 * bh_new / bh
+    hs[J_MREF + 2] = mr2 + k * (up - mr2)
 
 
 @njit(**_NB)

@@ -77,6 +77,9 @@ def _sweep_one(param_dicts: list, arrays, parallel: bool = True) -> np.ndarray:
     """(P, 2) inclination and heading RMSE (deg) of parameter sets over one trial's arrays."""
     from dcmimu._kernels import dcm as _k
     from dcmimu._kernels.sweep import sweep, sweep_serial
+    from dcmimu.filter import before_kernels
+
+    before_kernels()
     from dcmimu.filter import _config, _initial_state
 
     ps = [Params.from_dict(d) for d in param_dicts]
