@@ -4,22 +4,20 @@ The DCM filter gives the orientation ``q_rel`` with a relative yaw. This filter 
 heading offset delta that turns it into an absolute one, q_abs = Rz(delta) q_rel (z up, y
 magnetic north), together with a hard-iron offset h of the magnetometer (sensor frame). It
 reads the DCM filter's output and never writes to it, so the magnetometer cannot change the
-inclination or the gyroscope bias.
+inclination or the gyroscope bias. docs/equations.md §9 has the method; in short, per sample:
 
-Model (one sample, sample period dt):
-
-- prediction: the relative yaw already carries the bias-corrected gyroscope; what is left of
-  the gyroscope's bias about the vertical turns delta at a rate beta (a state, a random walk),
-  delta += beta dt; delta and h are random walks too;
+- prediction: the relative yaw already carries the bias-corrected gyroscope; delta and h are
+  random walks (with the optional rate state beta, delta += beta dt);
 - measurement: m = R_rel^T Rz(-delta) m_ref + h + noise, m_ref the field in the navigation
-  frame (learnt at the first sample: east 0, north B_h, up B_v), noise sigma_rel |m_ref| per axis;
-- disturbance tests before each update: the norm |m - h| and the dip against m_ref's, and the
-  innovation's Mahalanobis distance. A disturbed sample is not used: the heading is carried by
-  the gyroscope alone (through q_rel) and delta keeps its value;
-- while disturbed, two candidate explanations are collected over windows of ``cand_s``:
-  a new hard-iron offset (m - R^T Rz(-delta) m_ref constant in the sensor frame while the sensor
-  turns: a magnet attached to it) and, after ``new_field_s`` of disturbance, a new local field
-  (Rz(delta) R_rel (m - h) constant in the navigation frame). The first that holds is taken over.
+  frame (from the first sample: east 0, north B_h, up B_v), the noise a density;
+- tests before each update: the norm and dip of m - h against m_ref's, and the innovation's
+  Mahalanobis distance. A disturbed sample is not used (the gyroscope alone carries the
+  heading); a lasting disturbance rolls delta back a little and the samples after it count less;
+- while disturbed, candidate explanations are collected over windows: a new hard-iron offset
+  (steady in the sensor frame while the sensor turns: a magnet attached to it) and, optionally,
+  a new local field; a drifted heading is recovered (the same discrepancy at every orientation);
+- self-calibration: over windows of turns that are mostly disturbed, the field and the hard
+  iron are fitted jointly (linear in both with R known), for a magnetometer never calibrated.
 
 The state ``hs`` and configuration ``hc`` are flat float64 arrays with the named slots below.
 """
