@@ -154,7 +154,7 @@ def before_kernels() -> None:
 
 def kernels_compiled() -> bool:
     """Whether the compiled filters (DCM and heading) are already in numba's on-disk cache for
-    this machine, so that the first call does not compile them (about 15 s on a new machine).
+    this machine, so that the first call does not compile them (about 20 s on a new machine).
     True when it cannot be told."""
     try:  # numba internals: guarded
         indexes = [fn._cache._cache_file._index_path for fn in (_k.run_batch, _hk.run_batch)]
