@@ -99,7 +99,7 @@ def test_first_run_says_once_that_it_compiles(tmp_path, monkeypatch):
 
     p, *_ = _csv(tmp_path)
     for cached, expect in ((False, True), (True, False)):
-        monkeypatch.setattr(fm, "kernels_compiled", lambda c=cached: c)
+        monkeypatch.setattr(fm, "kernels_compiled", lambda heading=True, c=cached: c)
         try:
             runner = CliRunner(mix_stderr=False)  # click 8.1
         except TypeError:

@@ -142,22 +142,23 @@ class Result:
 on_first_compile: Optional[Callable[[], None]] = None
 
 
-def before_kernels() -> None:
-    """Call :data:`on_first_compile` (once) if the filters still have to be compiled."""
+def before_kernels(heading: bool = False) -> None:
+    """Call :data:`on_first_compile` (once) if the filters about to run (the heading filter's
+    too with ``heading``) still have to be compiled."""
     global on_first_compile
     cb = on_first_compile
-    if cb is not None:
+    if cb is not None and not kernels_compiled(heading):
         on_first_compile = None
-        if not kernels_compiled():
-            cb()
+        cb()
 
 
-def kernels_compiled() -> bool:
-    """Whether the compiled filters (DCM and heading) are already in numba's on-disk cache for
-    this machine, so that the first call does not compile them (about 20 s on a new machine).
-    True when it cannot be told."""
+def kernels_compiled(heading: bool = True) -> bool:
+    """Whether the compiled filters (the DCM filter, and with ``heading`` the heading filter)
+    are already in numba's on-disk cache for this machine, so that the first call does not
+    compile them (about 20 s on a new machine). True when it cannot be told."""
     try:  # numba internals: guarded
-        indexes = [fn._cache._cache_file._index_path for fn in (_k.run_batch, _hk.run_batch)]
+        indexes = [fn._cache._cache_file._index_path for fn in ((_k.run_batch, _hk.run_batch) if heading
+                                                                 else (_k.run_batch,))]
     except AttributeError:
         return True
     return all(os.path.exists(i) for i in indexes)
@@ -421,7 +422,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     if m is None and state is not None and state.heading is not None:
         raise InputError("this state comes from a run with a magnetometer: pass mag= for the next part too")
     st = _initial_state(params) if state is None else _raw_from_state(state, cfg)
-    before_kernels()
+    before_kernels(heading=m is not None)
     if smooth:
         res = _smooth(st, cfg, params, g, a, h, cov, progress)
         return res if m is None else _with_heading(res, _heading.smooth(res.quat, m, h, heading))
