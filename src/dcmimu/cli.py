@@ -22,18 +22,23 @@ Examples:
   dcmimu run trial.hdf5 --smooth -o smoothed.csv
   dcmimu run flight.ulg --frame ned -o attitude.parquet
   dcmimu run recording.bag --topic /imu/data --quat-order xyzw -o out.csv
+  dcmimu run log_with_mag.csv --declination 8.5 -o att.csv   # absolute heading, true north
+  dcmimu run log_with_mag.csv --calibration cal.json          # iron from `dcmimu calibrate mag`
 \b
 Input: CSV with a header (columns found by name: t/time/timestamp, gx/gyr_x/gyro_x/...,
 ax/acc_x/accel_x/...) or without one (6 columns gx..az, or 7 with time first), comma,
 semicolon or tab separated; BROAD-style HDF5 or MAT (imu_gyr, imu_acc, sampling_rate);
 PX4 ULog .ulg (sensor_combined or vehicle_imu; FRD axes converted); ROS 1 .bag or ROS 2
-bag folder/.db3/.mcap with sensor_msgs/Imu (--topic to choose).
+bag folder/.db3/.mcap with sensor_msgs/Imu (--topic to choose). A magnetometer, when
+there: CSV mx,my,mz (uT, or a unit in the header: 'mx (gauss)'), BROAD imu_mag, ULog
+vehicle_magnetometer or sensor_mag, one ROS sensor_msgs/MagneticField topic.
 Output (CSV, or Parquet for -o *.parquet; -o - for standard output; without -o only the
 summary): time_ns (integer time kept exactly) or time_s, roll/pitch/yaw in degrees (ZYX;
-yaw is relative), the quaternion (sensor to navigation; --frame, --quat-order), gyro
-biases and their 1-sigma in deg/s in the output frame's body axes, and a status (0 full
-step, 1 no accelerometer update, 2 gyroscope sample skipped, 3 filter restarted). One row
-per input row.
+yaw is relative, or absolute with a magnetometer), the quaternion (sensor to navigation;
+--frame, --quat-order), gyro biases and their 1-sigma in deg/s in the output frame's body
+axes; with a magnetometer heading_std_deg and mag_status (0 used, 1 disturbed and left
+out, 2 no sample, 3 new hard iron); and a status (0 full step, 1 no accelerometer update,
+2 gyroscope sample skipped, 3 filter restarted). One row per input row.
 """
 
 
