@@ -3,10 +3,12 @@
 >>> import dcmimu
 >>> res = dcmimu.estimate(gyr, acc, rate=200.0)          # doctest: +SKIP
 >>> res.roll, res.pitch, res.yaw, res.quat, res.bias      # doctest: +SKIP
+>>> res = dcmimu.estimate(gyr, acc, rate=200.0, mag=mag)  # absolute heading   # doctest: +SKIP
 """
 
 from dcmimu.errors import DcmimuWarning, InputError, TimingWarning, UnitsWarning
 from dcmimu.filter import DCMIMU, FilterState, Result, estimate
+from dcmimu.heading import HeadingParams
 from dcmimu.params import Params
 
 __version__ = "0.1.0"
@@ -23,5 +25,5 @@ def __getattr__(name: str):
         return importlib.import_module(f"dcmimu.{name}")
     raise AttributeError(f"module 'dcmimu' has no attribute {name!r}")
 
-__all__ = ["DCMIMU", "DcmimuWarning", "FilterState", "InputError", "Params", "Result",
+__all__ = ["DCMIMU", "DcmimuWarning", "FilterState", "HeadingParams", "InputError", "Params", "Result",
            "TimingWarning", "UnitsWarning", "estimate", "__version__"]
