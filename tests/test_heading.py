@@ -243,3 +243,37 @@ def test_a_magnetometer_never_calibrated_calibrates_itself():
     # mutation: without the self-calibration the heading stays off
     off = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(self_cal_s=0.0))
     assert np.sqrt(np.mean(heading_err_deg(off, sim)[sim.t > 30] ** 2)) > 10.0
+
+
+def test_a_lasting_new_field_is_taken_over_only_when_asked(hand):
+    """Steel under the floor for 60 s: off by default the field is left out the whole time
+    (the gyroscope carries the heading); with new_field_s it becomes the reference after that
+    long, and the samples are used again."""
+    from dcmimu.simulate.magnetic import FerrousFloor
+
+    sim, _ = hand
+    mr = measure_mag(sim.truth, disturbances=[FerrousFloor(30.0, 90.0)], seed=2)
+    inside = (sim.t > 60) & (sim.t < 90)
+    default = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    assert not (default.mag_status == H.MAG_NEW_FIELD).any()
+    assert (default.mag_status[inside] == H.MAG_DISTURBED).mean() > 0.9
+    taken = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(new_field_s=20.0))
+    k = np.flatnonzero(taken.mag_status == H.MAG_NEW_FIELD)
+    assert k.size >= 1 and 49.0 <= sim.t[k[0]] <= 60.0    # 20 s after the floor began (and again after it ends)
+    assert (taken.mag_status[inside] == H.MAG_USED).mean() > 0.9
+    assert heading_err_deg(taken, sim)[inside].max() < 2.0   # the heading it carried into the new field
+
+
+def test_the_drift_rate_state_learns_what_the_gyroscope_leaves_about_the_vertical(hand):
+    sim, mr = hand
+    r = estimate(sim.gyr, sim.acc, t=sim.t)
+    rate = math.radians(0.2)                       # a relative yaw drifting at 0.2 deg/s
+    q_rel = quat_mul(quat_about_z(rate * sim.t), r.quat)
+    on = H.run(q_rel, mr.mag, r.dt, H.HeadingParams(rate_std=0.01))
+    off = H.run(q_rel, mr.mag, r.dt)
+    beta = on.state[HK.J_X + HK.XB]
+    assert abs(beta + rate) < 0.2 * rate           # delta turns back what the relative yaw drifts
+    late = sim.t > 60
+    e_on = np.degrees(error_angles(on.quat, sim.quat, None, "none")["heading"])[late]
+    e_off = np.degrees(error_angles(off.quat, sim.quat, None, "none")["heading"])[late]
+    assert np.sqrt(np.mean(e_on ** 2)) < 0.5 * np.sqrt(np.mean(e_off ** 2))
