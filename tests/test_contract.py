@@ -193,3 +193,28 @@ def test_smoother_survives_a_singular_prediction_covariance():
     B = np.ones((3, 2))
     assert np.allclose(_solve(A, B), [[0.5, 0.5], [0, 0], [0, 0]])
     assert np.allclose(_solve(2.0 * np.eye(3), B), 0.5)
+
+
+@FUZZ
+@given(recordings(), st.integers(0, 2**31), st.sampled_from([1, 3]), st.booleans())
+def test_with_a_magnetometer_rows_are_finite_or_flagged(rec, seed, every, smooth):
+    """Wild magnetometer values too (zero, NaN, inf, 1e300, a field that jumps): the heading
+    stays finite, the inclination is that of the run without it, every row has a flag."""
+    gyr, acc, timing, params = rec
+    n = len(gyr)
+    rng = np.random.default_rng(seed)
+    mag = rng.normal([20.0, 0.0, -40.0], 2.0, (n, 3)) + rng.normal(0, 30.0, 3) * (np.arange(n) > n // 2)[:, None]
+    for _ in range(int(rng.integers(0, 4))):
+        mag[int(rng.integers(0, n)), int(rng.integers(0, 3))] = WILD[int(rng.integers(0, len(WILD)))]
+    if every > 1:
+        mag[np.arange(n) % every != 0] = np.nan
+    try:
+        res = estimate(gyr, acc, params=params, mag=mag, smooth=smooth, **timing)
+    except InputError:
+        return
+    for name in ("quat", "roll", "pitch", "yaw", "heading_std"):
+        assert np.isfinite(getattr(res, name)).all(), name
+    assert set(np.unique(res.mag_status)) <= {0, 1, 2, 3, 4}
+    assert np.allclose(np.linalg.norm(res.quat, axis=1), 1.0, atol=1e-9)
+    plain = estimate(gyr, acc, params=params, smooth=smooth, **timing)
+    np.testing.assert_array_equal(res.roll, plain.roll)
