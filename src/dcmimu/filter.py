@@ -296,7 +296,7 @@ def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
         an = np.linalg.norm(acc, axis=1)
     wn = wn[np.isfinite(wn)]
     if wn.size and np.percentile(wn, 99) > 35.0:
-        msgs.append(f"gyroscope magnitudes reach {np.percentile(wn, 99):.0f} rad/s (99th percentile), "
+        msgs.append(f"gyroscope magnitudes reach {np.percentile(wn, 99):.4g} rad/s (99th percentile), "
                     "which only makes sense in deg/s; convert to rad/s (CLI: --gyr-unit deg/s)")
     an = an[np.isfinite(an)]
     if an.size:
@@ -339,7 +339,7 @@ def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
             top = float(col.max())
             at_top = float(np.mean(col >= 0.999 * top))
             if top >= 4.0 and at_top >= 0.01:
-                msgs.append(f"the gyroscope's {ax} axis sits at {math.degrees(top):.0f} °/s in {100 * at_top:.1f} % "
+                msgs.append(f"the gyroscope's {ax} axis sits at {math.degrees(top):.4g} °/s in {100 * at_top:.1f} % "
                             "of the samples: it saturates (its full scale), and the attitude is wrong there")
     return msgs
 
