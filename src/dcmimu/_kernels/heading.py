@@ -186,19 +186,20 @@ def _start(hs, hc, R, m):
 
 @njit(**_NB)
 def _predict(hs, hc, b, dt):
-    """delta += beta dt; P = F P F^T + Q."""
-    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
+    """delta += beta dt; P = F P F^T + Q (P row-major at J_P, indexed directly: no views in
+    the per-sample path)."""
     if hc[D_BETA_STD0] > 0.0:
         hs[J_X + XD] += hs[J_X + XB] * dt
         for j in range(NX):          # rows: F P
-            P[XD, j] += dt * P[XB, j]
+            hs[J_P + XD * NX + j] += dt * hs[J_P + XB * NX + j]
         for i in range(NX):          # columns: (F P) F^T
-            P[i, XD] += dt * P[i, XB]
-        P[XB, XB] += hc[D_Q_BETA] ** 2 * dt
-    P[XD, XD] += hc[D_Q_DELTA] ** 2 * dt
+            hs[J_P + i * NX + XD] += dt * hs[J_P + i * NX + XB]
+        hs[J_P + XB * NX + XB] += hc[D_Q_BETA] ** 2 * dt
+    hs[J_P + XD * NX + XD] += hc[D_Q_DELTA] ** 2 * dt
     qh = (hc[D_Q_H_REL] * b) ** 2 * dt
-    for i in range(3):
-        P[XH + i, XH + i] += qh
+    if qh > 0.0:
+        for i in range(3):
+            hs[J_P + (XH + i) * (NX + 1)] += qh
 
 
 @njit(**_NB)
@@ -226,10 +227,10 @@ def _window_std(hs, j_sum, j_sq):
 
 
 @njit(**_NB)
-def _inv3(S, Si):
-    """Si = S^-1 of a symmetric 3x3 S (cofactors); False when S is singular."""
-    a, b_, c = S[0, 0], S[0, 1], S[0, 2]
-    d, e, f = S[1, 1], S[1, 2], S[2, 2]
+def _inv3(hs, s0, i0):
+    """hs[i0:i0+9] = inverse of the symmetric 3x3 at hs[s0:s0+9] (cofactors); False when singular."""
+    a, b_, c = hs[s0], hs[s0 + 1], hs[s0 + 2]
+    d, e, f = hs[s0 + 4], hs[s0 + 5], hs[s0 + 8]
     c00 = d * f - e * e
     c01 = c * e - b_ * f
     c02 = b_ * e - c * d
@@ -237,12 +238,12 @@ def _inv3(S, Si):
     if not (det > 0.0):
         return False
     inv = 1.0 / det
-    Si[0, 0] = c00 * inv
-    Si[0, 1] = Si[1, 0] = c01 * inv
-    Si[0, 2] = Si[2, 0] = c02 * inv
-    Si[1, 1] = (a * f - c * c) * inv
-    Si[1, 2] = Si[2, 1] = (b_ * c - a * e) * inv
-    Si[2, 2] = (a * d - b_ * b_) * inv
+    hs[i0] = c00 * inv
+    hs[i0 + 1] = hs[i0 + 3] = c01 * inv
+    hs[i0 + 2] = hs[i0 + 6] = c02 * inv
+    hs[i0 + 4] = (a * f - c * c) * inv
+    hs[i0 + 5] = hs[i0 + 7] = (b_ * c - a * e) * inv
+    hs[i0 + 8] = (a * d - b_ * b_) * inv
     return True
 
 
@@ -251,45 +252,48 @@ def _update(hs, hc, dm_dd, nu, b, dt, rscale):
     """EKF update of x with the innovation nu (3) and H = [dm_dd, 0, I]. Returns the squared
     Mahalanobis distance (with one sample's noise SIGMA_REL) and whether the gate passed; the
     update (with the noise density DENSITY_REL) is applied only then: x += K nu,
-    P -= K (P H^T)^T, symmetrised."""
-    P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
-    sc = hs[J_SCR:J_SCR + 166]
-    PHt = sc[_S_PHT:_S_PHT + 15].reshape((NX, 3))
-    Si = sc[_S_SI:_S_SI + 9].reshape((3, 3))
-    K = sc[_S_K:_S_K + 15].reshape((NX, 3))
-    S = sc[_S_S:_S_S + 9].reshape((3, 3))
+    P -= K (P H^T)^T, symmetrised. P, P H^T, S, S^-1 and K are indexed in hs directly."""
+    p0 = J_P
+    pht = J_SCR + _S_PHT     # P H^T, NX x 3
+    si = J_SCR + _S_SI       # S^-1, 3 x 3
+    kk = J_SCR + _S_K        # K, NX x 3
+    ss = J_SCR + _S_S        # S, 3 x 3
     r = (hc[D_DENSITY_REL] * b) ** 2 / dt
     r_gate = max(r, (hc[D_SIGMA_REL] * b) ** 2)
     r *= rscale
     for i in range(NX):
+        pd = hs[p0 + i * NX + XD]
         for j in range(3):
-            PHt[i, j] = P[i, XD] * dm_dd[j] + P[i, XH + j]
+            hs[pht + 3 * i + j] = pd * dm_dd[j] + hs[p0 + i * NX + XH + j]
     for i in range(3):
         for j in range(3):
-            S[i, j] = dm_dd[i] * PHt[XD, j] + PHt[XH + i, j]
-        S[i, i] += r_gate
-    if not _inv3(S, Si):
+            hs[ss + 3 * i + j] = dm_dd[i] * hs[pht + 3 * XD + j] + hs[pht + 3 * (XH + i) + j]
+        hs[ss + 4 * i] += r_gate
+    if not _inv3(hs, ss, si):
         return math.inf, False
     d2 = 0.0
     for i in range(3):
         for j in range(3):
-            d2 += nu[i] * Si[i, j] * nu[j]
+            d2 += nu[i] * hs[si + 3 * i + j] * nu[j]
     if hc[D_GATE2] > 0.0 and d2 > hc[D_GATE2]:
         return d2, False
     if r != r_gate:
         for i in range(3):
-            S[i, i] += r - r_gate
-        if not _inv3(S, Si):
+            hs[ss + 4 * i] += r - r_gate
+        if not _inv3(hs, ss, si):
             return d2, False
     for i in range(NX):
+        a0, a1, a2 = hs[pht + 3 * i], hs[pht + 3 * i + 1], hs[pht + 3 * i + 2]
         for j in range(3):
-            K[i, j] = PHt[i, 0] * Si[0, j] + PHt[i, 1] * Si[1, j] + PHt[i, 2] * Si[2, j]
-        hs[J_X + i] += K[i, 0] * nu[0] + K[i, 1] * nu[1] + K[i, 2] * nu[2]
+            hs[kk + 3 * i + j] = a0 * hs[si + j] + a1 * hs[si + 3 + j] + a2 * hs[si + 6 + j]
+        hs[J_X + i] += hs[kk + 3 * i] * nu[0] + hs[kk + 3 * i + 1] * nu[1] + hs[kk + 3 * i + 2] * nu[2]
     for i in range(NX):
         for j in range(i, NX):
-            v = P[i, j] - (K[i, 0] * PHt[j, 0] + K[i, 1] * PHt[j, 1] + K[i, 2] * PHt[j, 2])
-            w = P[j, i] - (K[j, 0] * PHt[i, 0] + K[j, 1] * PHt[i, 1] + K[j, 2] * PHt[i, 2])
-            P[i, j] = P[j, i] = 0.5 * (v + w)
+            v = hs[p0 + i * NX + j] - (hs[kk + 3 * i] * hs[pht + 3 * j] + hs[kk + 3 * i + 1] * hs[pht + 3 * j + 1]
+                                      + hs[kk + 3 * i + 2] * hs[pht + 3 * j + 2])
+            w = hs[p0 + j * NX + i] - (hs[kk + 3 * j] * hs[pht + 3 * i] + hs[kk + 3 * j + 1] * hs[pht + 3 * i + 1]
+                                      + hs[kk + 3 * j + 2] * hs[pht + 3 * i + 2])
+            hs[p0 + i * NX + j] = hs[p0 + j * NX + i] = 0.5 * (v + w)
     return d2, True
 
 
@@ -311,6 +315,8 @@ def _self_calibrate(hs, hc, m, dt, flag):
     m = R^T v + h is linear in the field v (relative navigation frame) and h. When the window
     has turned enough, most of its samples were found disturbed, and the fit explains them
     (residual within the candidate tolerance), its v and h are taken over. Returns True then."""
+    if hs[J_SC_N] == 0.0 and flag != DISTURBED:
+        return False  # a window begins with a disturbed sample
     R = hs[J_SCR + _S_R:J_SCR + _S_R + 9].reshape((3, 3))
     ata = hs[J_SC_ATA:J_SC_ATA + 21]
     atb = hs[J_SC_ATB:J_SC_ATB + 6]
@@ -548,18 +554,17 @@ def _used(hs, hc, R, u, up, dt):
     hs[J_DIST_T] = 0.0
     hs[J_ROLLED] = 0.0
     _remember(hs, dt)
-    _clear_window(hs)
+    if hs[J_WIN_N] != 0.0 or hs[J_WIN_ROT] != 0.0:
+        _clear_window(hs)
     tau = hc[D_REF_TAU_S]
     if tau <= 0.0:
         return
     mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
-    delta = hs[J_X + XD]
-    cd, sd = math.cos(delta), math.sin(delta)
-    e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
-    e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
-    k = 1.0 - math.exp(-dt / tau)
+    e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]   # the horizontal part's size does not
+    e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]   # depend on delta
+    k = dt / (tau + dt)
     bh = math.hypot(mr0, mr1)
-    bh_new = bh + k * (math.hypot(cd * e0 - sd * e1, sd * e0 + cd * e1) - bh)
+    bh_new = bh + k * (math.hypot(e0, e1) - bh)
     hs[J_MREF] = mr0 * bh_new / bh
     hs[J_MREF + 1] = mr1 * bh_new / bh
     hs[J_MREF + 2] = mr2 + k * (up - mr2)
@@ -605,6 +610,8 @@ def _recover(hs, hc, R, u, r0, r1, b, dt, turned, failed):
     sensor turns cand_turn, the heading drifted while the gyroscope carried it alone (a
     disturbance that only turns the field would not give the same discrepancy at every
     orientation): delta takes the window's mean discrepancy over. Returns True when it did."""
+    if hs[J_GATE_N] == 0.0 and not failed:
+        return False  # a window begins with a sample that fails the gate
     e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
     e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
     off = math.atan2(r0 * e1 - r1 * e0, r0 * e0 + r1 * e1)  # measured minus predicted heading
