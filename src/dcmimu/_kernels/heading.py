@@ -248,11 +248,14 @@ def _inv3(hs, s0, i0):
 
 
 @njit(**_NB)
-def _update(hs, hc, dm_dd, nu, b, dt, rscale):
+def _update(hs, hc, sc, b, dt, rscale):
     """EKF update of x with the innovation nu (3) and H = [dm_dd, 0, I]. Returns the squared
     Mahalanobis distance (with one sample's noise SIGMA_REL) and whether the gate passed; the
     update (with the noise density DENSITY_REL) is applied only then: x += K nu,
-    P -= K (P H^T)^T, symmetrised. P, P H^T, S, S^-1 and K are indexed in hs directly."""
+    P -= K (P H^T)^T, symmetrised. P, P H^T, S, S^-1 and K are indexed in hs directly; dm_dd
+    and nu come from the scratch sc."""
+    dm_dd = (sc[_S_DMDD], sc[_S_DMDD + 1], sc[_S_DMDD + 2])
+    nu = (sc[_S_NU], sc[_S_NU + 1], sc[_S_NU + 2])
     p0 = J_P
     pht = J_SCR + _S_PHT     # P H^T, NX x 3
     si = J_SCR + _S_SI       # S^-1, 3 x 3
@@ -484,9 +487,8 @@ def _step_core(hs, hc, q, m, dt):
     hs[J_WIN_ROT] += turned
     delta = hs[J_X + XD]
     cd, sd = math.cos(delta), math.sin(delta)
-    r0, r1 = _predict_field(hs, R, m, cd, sd)
-    pred, dm_dd = sc[_S_PRED:_S_PRED + 3], sc[_S_DMDD:_S_DMDD + 3]
-    u, nu = sc[_S_U:_S_U + 3], sc[_S_NU:_S_NU + 3]
+    r0, r1 = _predict_field(hs, sc, R, m, cd, sd)
+    u = (sc[_S_U], sc[_S_U + 1], sc[_S_U + 2])   # m - h
     # disturbance tests: norm and dip of m - h (independent of the heading), then the innovation
     up = R[2, 0] * u[0] + R[2, 1] * u[1] + R[2, 2] * u[2]
     ok = _fits_reference(hs, hc, u, up, b)
@@ -494,7 +496,7 @@ def _step_core(hs, hc, q, m, dt):
         rscale = 1.0
         if hc[D_SETTLE_S] > 0.0 and hs[J_SINCE] < 20.0 * hc[D_SETTLE_S]:
             rscale += 9.0 * math.exp(-hs[J_SINCE] / hc[D_SETTLE_S])
-        d2, ok = _update(hs, hc, dm_dd, nu, b, dt, rscale)
+        d2, ok = _update(hs, hc, sc, b, dt, rscale)
         if hs[J_HOME] != 0.0 and hc[D_RECOVER] != 0.0 and _recover(hs, hc, R, u, r0, r1, b, dt, turned, not ok):
             ok = True
     else:
@@ -502,7 +504,7 @@ def _step_core(hs, hc, q, m, dt):
     if ok:
         _used(hs, hc, R, u, up, dt)
         return USED
-    return _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd)
+    return _disturbed(hs, hc, sc, R, m, u, b, dt, cd, sd)
 
 
 @njit(**_NB)
@@ -517,10 +519,9 @@ def _turned(hs, q):
 
 
 @njit(**_NB)
-def _predict_field(hs, R, m, cd, sd):
+def _predict_field(hs, sc, R, m, cd, sd):
     """Into the scratch: the predicted field R^T Rz(-delta) m_ref + h, its derivative by delta,
     u = m - h and the innovation. Returns (r0, r1): Rz(-delta) m_ref's horizontal part."""
-    sc = hs[J_SCR:J_SCR + 166]
     mr0, mr1, mr2 = hs[J_MREF], hs[J_MREF + 1], hs[J_MREF + 2]
     r0 = cd * mr0 + sd * mr1
     r1 = -sd * mr0 + cd * mr1
@@ -647,7 +648,7 @@ def _recover(hs, hc, R, u, r0, r1, b, dt, turned, failed):
 
 
 @njit(**_NB)
-def _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd):
+def _disturbed(hs, hc, sc, R, m, u, b, dt, cd, sd):
     """A rejected sample: collect the candidates, and take one over when it holds."""
     hs[J_DIST_T] += dt
     hs[J_SINCE] += dt
@@ -657,7 +658,7 @@ def _disturbed(hs, hc, R, m, u, pred, b, dt, cd, sd):
     hs[J_WIN_T] += dt
     hs[J_WIN_N] += 1.0
     for i in range(3):
-        hcand = m[i] - (pred[i] - hs[J_X + XH + i])  # m - R^T Rz(-delta) m_ref
+        hcand = m[i] - (sc[_S_PRED + i] - hs[J_X + XH + i])  # m - R^T Rz(-delta) m_ref
         hs[J_HSUM + i] += hcand
         hs[J_HSQ + i] += hcand * hcand
     e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
@@ -716,10 +717,19 @@ def absolute(hs, q, decl, out_q):
 
 @njit(**_NB)
 def run_batch(hs, hc, q, mag, h, decl, out_q, out_delta, out_std, out_flag):
-    """Every sample through :func:`step`; writes the absolute quaternion, delta, its std and the flag."""
+    """Every sample through :func:`step`; writes the absolute quaternion, delta, its std and the
+    flag. (Rows are handed on as tuples: a view per row would cost more than the step's maths.)"""
     for k in range(q.shape[0]):
-        out_flag[k] = step(hs, hc, q[k], mag[k], h[k])
-        absolute(hs, q[k], decl, out_q[k])
+        qk = (q[k, 0], q[k, 1], q[k, 2], q[k, 3])
+        out_flag[k] = step(hs, hc, qk, (mag[k, 0], mag[k, 1], mag[k, 2]), h[k])
+        a = 0.5 * (hs[J_X + XD] - decl)
+        cw, sz = math.cos(a), math.sin(a)
+        w = cw * qk[0] - sz * qk[3]
+        sign = -1.0 if w < 0.0 else 1.0
+        out_q[k, 0] = sign * w
+        out_q[k, 1] = sign * (cw * qk[1] - sz * qk[2])
+        out_q[k, 2] = sign * (cw * qk[2] + sz * qk[1])
+        out_q[k, 3] = sign * (cw * qk[3] + sz * qk[0])
         out_delta[k] = hs[J_X + XD]
         out_std[k] = math.sqrt(max(hs[J_P], 0.0))  # P[XD, XD]
 
