@@ -139,7 +139,7 @@ NX = 5
 #: flags written per sample
 USED, DISTURBED, NO_MAG, HARD_IRON, NEW_FIELD = 0, 1, 2, 3, 4
 
-_NB = dict(cache=True, nogil=True, error_model="numpy")
+_NB = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)  # no allocations: no reference counting
 
 
 @njit(**_NB)
