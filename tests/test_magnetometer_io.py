@@ -267,3 +267,22 @@ def test_magnetometer_columns_of_zeros_and_a_sensor_that_never_turns(tmp_path):
     assert r.exit_code == 0 and "magnetometer:" in r.output
     r = CliRunner().invoke(main, ["calibrate", "mag", str(tmp_path / "still.csv"), "-o", str(tmp_path / "c.json")])
     assert r.exit_code == 2 and "too few directions" in r.output
+
+
+def test_units_as_suffixes_of_column_names(tmp_path):
+    """An Arduino-style log: time_ms, ax_g .. gz_dps, mx_mG: every unit from the names."""
+    n = 200
+    t = np.arange(n) * 0.01
+    gyr = np.tile([0.1, -0.2, 0.3], (n, 1))            # rad/s
+    acc = np.tile([0.0, 0.0, 9.80665], (n, 1))          # m/s^2
+    mag = np.tile([20.0, 5.0, -40.0], (n, 1))           # uT
+    cols = np.column_stack([t * 1000, acc / 9.80665, np.degrees(gyr), mag * 10.0])
+    p = tmp_path / "ard.csv"
+    np.savetxt(p, cols, delimiter=",", comments="", fmt="%.9g",
+               header="time_ms,ax_g,ay_g,az_g,gx_dps,gy_dps,gz_dps,mx_mG,my_mG,mz_mG")
+    rec = read(p)
+    np.testing.assert_allclose(rec.gyr, gyr, rtol=1e-7)
+    np.testing.assert_allclose(rec.acc, acc, rtol=1e-7)
+    np.testing.assert_allclose(rec.mag, mag, rtol=1e-7)
+    np.testing.assert_allclose(rec.t, t, atol=1e-12)
+    assert "deg/s" in rec.source and "magnetometer in mG" in rec.source

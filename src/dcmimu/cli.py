@@ -117,7 +117,7 @@ def _mag_options(f):
             click.option("--mag/--no-mag", "mag", default=None,
                          help="Use the file's magnetometer for an absolute heading (default: when the file has "
                               "one), or never; --mag makes one required."),
-            click.option("--mag-unit", type=click.Choice(["uT", "gauss", "nT", "mT", "T"]), default=None,
+            click.option("--mag-unit", type=click.Choice(["uT", "gauss", "mG", "nT", "mT", "T"]), default=None,
                          help="Unit of the magnetometer columns mx, my, mz (default: the header's, else uT)."),
             click.option("--declination", "declination_deg", type=click.FloatRange(-180, 180), default=0.0,
                          show_default=True,
@@ -739,7 +739,7 @@ def calibrate_gyro(inputs, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, 
 
 @calibrate.command("mag", epilog=EXAMPLES_CAL)
 @click.argument("inputs", nargs=-1, type=click.Path(dir_okay=False))
-@click.option("--mag-unit", type=click.Choice(["uT", "gauss", "nT", "mT", "T"]), default=None,
+@click.option("--mag-unit", type=click.Choice(["uT", "gauss", "mG", "nT", "mT", "T"]), default=None,
               help="Unit of the magnetometer columns (default: the header's, else uT).")
 @click.option("--topic", help="ULog message or ROS topic of the IMU (the magnetometer is found beside it).")
 @click.option("--rate", type=float, help="Sampling rate, Hz (files without a time column).")

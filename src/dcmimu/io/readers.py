@@ -20,7 +20,7 @@ from dcmimu.errors import DcmimuWarning, InputError, UnitsWarning
 GYR_UNITS = {"rad/s": 1.0, "deg/s": math.pi / 180.0}
 ACC_UNITS = {"m/s2": 1.0, "g": 9.80665}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
-MAG_UNITS = {"uT": 1.0, "gauss": 100.0, "nT": 1e-3, "mT": 1e3, "T": 1e6}
+MAG_UNITS = {"uT": 1.0, "gauss": 100.0, "mG": 0.1, "nT": 1e-3, "mT": 1e3, "T": 1e6}
 HDF5_SUFFIXES = (".h5", ".hdf5", ".hdf")
 CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat", "")
 
@@ -95,8 +95,25 @@ class Recording:
         return (len(self) - 1) / float(self.rate)
 
 
+#: Units written as a suffix of a column name ("ax_g", "gx_dps", "mx_uT", "t_ms"), per kind.
+_SUFFIX_UNITS = {
+    "gyr": {"dps": "deg/s", "degs": "deg/s", "degps": "deg/s", "rads": "rad/s", "radps": "rad/s"},
+    "acc": {"g": "g", "ms2": "m/s2", "mps2": "m/s2"},
+    "mag": {"ut": "uT", "gauss": "gauss", "ga": "gauss", "mg": "mG", "nt": "nT"},
+    "t": {"s": "s", "ms": "ms", "us": "us", "ns": "ns"},
+}
+_ALL_SUFFIXES = sorted({u for table in _SUFFIX_UNITS.values() for u in table}, key=len, reverse=True)
+
+
+def _unit_suffix(name: str) -> tuple[str, Optional[str]]:
+    """(name without a unit suffix, the suffix) for names like "ax_g" or "gyro_x_dps"."""
+    m = re.fullmatch(r"(.*[a-z0-9])[_ ](" + "|".join(_ALL_SUFFIXES) + r")", name.strip().lower())
+    return (m.group(1), m.group(2)) if m else (name, None)
+
+
 def _norm(name: str) -> str:
     name = re.sub(r"[\[(].*?[\])]", "", name.strip().lower())
+    name = _unit_suffix(name)[0]
     return re.sub(r"[^a-z0-9]", "", name)
 
 
@@ -131,7 +148,7 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
         CSV field separator (one character, or "tab"/"space"); found from the data if not given.
     skip_rows : int
         Lines to skip at the top of a CSV before its header (e.g. a second header row).
-    mag_unit : {"uT", "gauss", "nT", "mT", "T"}, optional
+    mag_unit : {"uT", "gauss", "mG", "nT", "mT", "T"}, optional
         Unit of a CSV's magnetometer columns (mx, my, mz; or ``mag_x`` …), or of a BROAD
         file's ``imu_mag``; not given: the header's (``mx (gauss)``), else µT. ULog (gauss)
         and ROS (tesla) files carry their own and are converted to µT.
@@ -319,14 +336,15 @@ _HEADER_UNITS = {
     "acc": {"m/s2": "m/s2", "m/s^2": "m/s2", "ms-2": "m/s2", "m/s²": "m/s2", "g": "g"},
     "t": {"s": "s", "sec": "s", "ms": "ms", "us": "us", "µs": "us", "ns": "ns"},
     "mag": {"ut": "uT", "µt": "uT", "microtesla": "uT", "gauss": "gauss", "g": "gauss", "ga": "gauss",
-            "nt": "nT", "mt": "mT", "t": "T", "tesla": "T"},
+            "mg": "mG", "milligauss": "mG", "nt": "nT", "mt": "mT", "t": "T", "tesla": "T"},
 }
 
 
 def _header_unit(name: str, kind: str) -> Optional[str]:
     m = re.search(r"[\[(]\s*([^\])]+?)\s*[\])]", name)
     if not m:
-        return None
+        suffix = _unit_suffix(name)[1]
+        return _SUFFIX_UNITS[kind].get(suffix) if suffix else None
     u = m.group(1).strip().lower().replace(" ", "").replace("^-1", "-1").replace("^-2", "-2")
     return _HEADER_UNITS[kind].get(u)
 
