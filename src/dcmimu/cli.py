@@ -26,7 +26,8 @@ Examples:
   dcmimu run log_with_mag.csv --calibration cal.json          # iron from `dcmimu calibrate mag`
 \b
 Input: CSV with a header (columns found by name: t/time/timestamp, gx/gyr_x/gyro_x/...,
-ax/acc_x/accel_x/...) or without one (6 columns gx..az, or 7 with time first), comma,
+ax/acc_x/accel_x/...; units from the names too: 'gx (deg/s)', 'ax [g]', 'gx_dps', 'ax_g',
+'time_ms') or without one (6 columns gx..az, or 7 with time first), comma,
 semicolon or tab separated; BROAD-style HDF5 or MAT (imu_gyr, imu_acc, sampling_rate);
 PX4 ULog .ulg (sensor_combined or vehicle_imu; FRD axes converted); ROS 1 .bag or ROS 2
 bag folder/.db3/.mcap with sensor_msgs/Imu (--topic to choose). A magnetometer, when
@@ -77,7 +78,7 @@ def _reading_options(f):
     for opt in reversed([
             click.option("--gyr-unit", type=click.Choice(["rad/s", "deg/s"]), default=None,
                          help="Unit of the gyroscope columns (default: the one in the CSV header, e.g. "
-                              "'gx (deg/s)', else rad/s)."),
+                              "'gx (deg/s)' or 'gx_dps', else rad/s)."),
             click.option("--acc-unit", type=click.Choice(["m/s2", "g"]), default=None,
                          help="Unit of the accelerometer columns (default: the header's, else m/s2)."),
             click.option("--time-unit", type=click.Choice(["s", "ms", "us", "ns"]), default=None,
