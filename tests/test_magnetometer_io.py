@@ -286,3 +286,28 @@ def test_units_as_suffixes_of_column_names(tmp_path):
     np.testing.assert_allclose(rec.mag, mag, rtol=1e-7)
     np.testing.assert_allclose(rec.t, t, atol=1e-12)
     assert "deg/s" in rec.source and "magnetometer in mG" in rec.source
+
+
+def test_a_magnetometer_on_other_axes_is_noticed_and_can_be_turned(tmp_path, turning):
+    """An MPU-9250's magnetometer reports x and y swapped and z reversed: run says so and
+    names the fix; --mag-axes applies it."""
+    from dcmimu import heading as H
+
+    sim, _ = turning
+    mr = measure_mag(sim.truth, seed=5)
+    A = H.parse_axes("y,x,-z")              # IMU axes from the magnetometer's
+    raw = mr.mag @ np.linalg.inv(A).T       # what the magnetometer itself reports
+    p = tmp_path / "mpu.csv"
+    _write_csv(p, sim, raw)
+    r = CliRunner().invoke(main, ["run", str(p)])
+    assert r.exit_code == 0 and "axes fit the IMU" in r.output and "--mag-axes y,x,-z" in r.output, r.output
+    out = tmp_path / "fixed.csv"
+    r = CliRunner().invoke(main, ["run", str(p), "--mag-axes", "y,x,-z", "-o", str(out)])
+    assert r.exit_code == 0 and "axes fit the IMU" not in r.output, r.output
+    hdr = out.read_text().splitlines()[0].split(",")
+    status = np.loadtxt(out, delimiter=",", skiprows=1, usecols=hdr.index("mag_status"))
+    assert (status == H.MAG_USED).mean() > 0.9
+    r = CliRunner().invoke(main, ["run", str(p), "--mag-axes", "y,y,z"])
+    assert r.exit_code == 2 and "x, y and z once each" in r.output
+    best, ratio = H.axes_check(estimate(sim.gyr, sim.acc, t=sim.t).quat, mr.mag, sim.dt)
+    assert np.array_equal(best, np.eye(3)) and ratio == 1.0   # the right axes: nothing to say

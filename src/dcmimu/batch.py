@@ -54,6 +54,7 @@ class Options:
     mag: Optional[bool] = None      # None: use the magnetometer when the file has one; False: never; True: required
     mag_unit: Optional[str] = None  # None: the header's, else µT
     declination_deg: float = 0.0    # magnetic declination, degrees east (heading to true north)
+    mag_axes: Optional[str] = None  # e.g. "y,x,-z": which magnetometer axis is each IMU axis
 
     def digest(self) -> str:
         d = dataclasses.asdict(self)
@@ -81,6 +82,22 @@ class FileRun:
 #: CSV inputs larger than this are streamed in chunks (bounded memory) when pyarrow is
 #: installed, the output is a CSV file and neither the smoother nor a calibration is asked for.
 STREAM_BYTES = int(os.environ.get("DCMIMU_STREAM_BYTES", 256 * 2**20))
+
+
+def _check_mag_axes(path, gyr, acc, mag, params, options, rec) -> None:
+    """Most magnetometer samples were left out: see whether its axes are not the IMU's (an
+    MPU-9250's magnetometer, for one, has x and y swapped and z reversed) and say so."""
+    from dcmimu import heading as _h
+    from dcmimu.filter import estimate
+
+    rel = estimate(gyr, acc, params=params, init=options.init, **rec.timing())
+    A, ratio = _h.axes_check(rel.quat, mag, rel.dt)
+    if ratio >= 3.0 and not np.array_equal(A, np.eye(3)):
+        now = options.mag_axes or "x,y,z"
+        best = _h.axes_name(A @ _h.parse_axes(now))
+        warnings.warn(f"{path}: most magnetometer samples were left out as disturbed, and its axes fit the IMU's "
+                      f"{ratio:.0f} times better as {best} than as {now}: the magnetometer's axes are probably not "
+                      f"the gyroscope's (CLI: --mag-axes {best})", DcmimuWarning, stacklevel=2)
 
 
 def _heading_usable(mag) -> bool:
@@ -140,7 +157,8 @@ def process_file(path, output: Optional[str], options: Options = Options(),
                        skip_rows=options.skip_rows, mag_unit=options.mag_unit)
         summ = stream.run_csv(path, output, params=params, init=options.init, rate=options.rate, frame=options.frame,
                               quat_order=options.quat_order, read_kw=read_kw, progress=progress, mag=options.mag,
-                              heading=HeadingParams(declination=math.radians(options.declination_deg)))
+                              heading=HeadingParams(declination=math.radians(options.declination_deg)),
+                              mag_axes=options.mag_axes)
         return FileRun(None, None, summ.pop("warnings"), None, summ)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DcmimuWarning)
@@ -172,17 +190,21 @@ def process_file(path, output: Optional[str], options: Options = Options(),
                 raise InputError(f"{path}: no temperature column, but {options.calibration} depends on temperature; "
                                  "log the IMU temperature (a temp column) or use a calibration without slopes")
             gyr, acc = cal.apply(gyr, acc, temp)
-            if mag is not None and cal.mag is not None:
+            if mag is not None and cal.mag is not None:  # in the magnetometer's own axes, as it was fitted
                 mag = cal.apply_mag(mag)
         heading = None
         if mag is not None:
             import math
 
-            from dcmimu.heading import HeadingParams
+            from dcmimu import heading as _h
 
-            heading = HeadingParams(declination=math.radians(options.declination_deg))
+            if options.mag_axes:
+                mag = mag @ _h.parse_axes(options.mag_axes).T
+            heading = _h.HeadingParams(declination=math.radians(options.declination_deg))
         res = estimate(gyr, acc, params=params, init=options.init, smooth=options.smooth, progress=progress,
                        mag=mag, heading=heading, **rec.timing())
+        if mag is not None and np.mean(res.mag_status == 1) > 0.5:
+            _check_mag_axes(path, gyr, acc, mag, params, options, rec)
         err = None
         if rec.ref_quat is not None and rec.movement is not None:
             from dcmimu.experiments.metrics import rmse

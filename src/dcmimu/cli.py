@@ -122,13 +122,16 @@ def _mag_options(f):
                          help="Unit of the magnetometer columns mx, my, mz (default: the header's, else uT)."),
             click.option("--declination", "declination_deg", type=click.FloatRange(-180, 180), default=0.0,
                          show_default=True,
-                         help="Magnetic declination in degrees, east positive: the heading is then to true north.")]):
+                         help="Magnetic declination in degrees, east positive: the heading is then to true north."),
+            click.option("--mag-axes", help="Which magnetometer axis is each IMU axis, with a sign, when they "
+                                            "differ, e.g. y,x,-z (an MPU-9250's); run says so when it looks wrong.")]):
         f = opt(f)
     return f
 
 
 def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file, smooth,
-             frame, quat_order, delimiter=None, skip_rows=0, mag=None, mag_unit=None, declination_deg=0.0):
+             frame, quat_order, delimiter=None, skip_rows=0, mag=None, mag_unit=None, declination_deg=0.0,
+             mag_axes=None):
     """The per-file options of `run` and `batch`, validated."""
     from dcmimu.batch import Options
     from dcmimu.params import Params
@@ -146,10 +149,14 @@ def _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, par
 
         calibration.load(cal_file)  # fail early on a bad file
     cols = tuple(c.strip() for c in columns.split(",")) if columns else None
+    if mag_axes:
+        from dcmimu.heading import parse_axes
+
+        parse_axes(mag_axes)  # fail early on a bad value
     return Options(columns=cols, gyr_unit=gyr_unit, acc_unit=acc_unit, time_unit=time_unit, rate=rate, topic=topic,
                    params=params.to_dict(), init=init, calibration=cal_file, smooth=smooth, frame=frame,
                    quat_order=quat_order, delimiter=delimiter, skip_rows=skip_rows, mag=mag, mag_unit=mag_unit,
-                   declination_deg=float(declination_deg))
+                   declination_deg=float(declination_deg), mag_axes=mag_axes)
 
 
 def _dask_client(address: str):
@@ -248,7 +255,7 @@ def main(ctx: click.Context) -> None:
 @_mag_options
 @click.option("--plot", type=OutFile(plot=True), help="Draw angles and biases into this figure (.png, .pdf, .svg).")
 def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, g0, paper, params_file, init, cal_file,
-        smooth, topic, frame, quat_order, mag, mag_unit, declination_deg, plot) -> None:
+        smooth, topic, frame, quat_order, mag, mag_unit, declination_deg, mag_axes, plot) -> None:
     """Estimate attitude and gyro biases for one recording INPUT.
 
     With a magnetometer in the file (CSV mx,my,mz; BROAD imu_mag; ULog; ROS MagneticField)
@@ -260,7 +267,7 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
 
     with _user_errors():
         opts = _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file,
-                        smooth, frame, quat_order, delimiter, skip_rows, mag, mag_unit, declination_deg)
+                        smooth, frame, quat_order, delimiter, skip_rows, mag, mag_unit, declination_deg, mag_axes)
         cb, close = _lazy_progress("filtering")
         try:
             fr = process_file(input, None if output == "-" else output, opts, progress=cb, allow_stream=not plot)
@@ -844,7 +851,8 @@ options); --force redoes them. Results are identical to `dcmimu run` file by fil
 @_mag_options
 def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
           rate, topic, g0,
-          paper, params_file, init, cal_file, smooth, frame, quat_order, mag, mag_unit, declination_deg) -> None:
+          paper, params_file, init, cal_file, smooth, frame, quat_order, mag, mag_unit, declination_deg,
+          mag_axes) -> None:
     """Run the estimator over many recordings (globs accepted), locally or on Dask."""
     from tqdm import tqdm
 
@@ -854,7 +862,7 @@ def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_un
         if jobs < 1:
             raise InputError("--jobs must be at least 1")
         opts = _options(columns, gyr_unit, acc_unit, time_unit, rate, topic, g0, paper, params_file, init, cal_file,
-                        smooth, frame, quat_order, delimiter, skip_rows, mag, mag_unit, declination_deg)
+                        smooth, frame, quat_order, delimiter, skip_rows, mag, mag_unit, declination_deg, mag_axes)
         paths = bt.expand(inputs)
         client = _dask_client(dask_address) if dask_address else None
         try:

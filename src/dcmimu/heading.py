@@ -294,3 +294,84 @@ def smooth(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[
     status = np.where(fw.status == MAG_USED, fw.status, bw.status[::-1]).astype(np.int8)
     status[edge] = MAG_DISTURBED
     return HeadingRun(q, off, std, status, fw.state)
+
+
+#: The 48 signed permutations of the axes (rows of a matrix A: mag_in_imu_axes = A · mag).
+def _signed_permutations() -> list[np.ndarray]:
+    import itertools
+
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            A = np.zeros((3, 3))
+            for row, (col, sg) in enumerate(zip(perm, signs)):
+                A[row, col] = sg
+            out.append(A)
+    return out
+
+
+def axes_name(A: np.ndarray) -> str:
+    """A signed permutation as the CLI writes it, e.g. "y,x,-z" (row i: which magnetometer axis
+    is the IMU's axis i)."""
+    parts = []
+    for row in np.asarray(A):
+        j = int(np.flatnonzero(row)[0])
+        parts.append(("-" if row[j] < 0 else "") + "xyz"[j])
+    return ",".join(parts)
+
+
+def parse_axes(text: str) -> np.ndarray:
+    """ "y,x,-z" -> the signed permutation matrix (InputError for anything else)."""
+    parts = [p.strip().lower() for p in str(text).split(",")]
+    A = np.zeros((3, 3))
+    seen = set()
+    for i, p in enumerate(parts if len(parts) == 3 else []):
+        sign = -1.0 if p.startswith("-") else 1.0
+        ax = p.lstrip("+-")
+        if ax not in ("x", "y", "z") or ax in seen:
+            break
+        seen.add(ax)
+        A[i, "xyz".index(ax)] = sign
+    if len(seen) != 3:
+        raise InputError(f"magnetometer axes must name x, y and z once each with an optional sign, "
+                         f"e.g. y,x,-z (CLI: --mag-axes), got {text!r}")
+    return A
+
+
+def axes_check(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, window_s: float = 10.0) -> tuple[np.ndarray, float]:
+    """Which signed permutation of the magnetometer's axes fits the IMU's best.
+
+    Over windows of ``window_s``, the field seen through the gyroscope's orientation R must be
+    m = Rᵀ v + h (v the field, h the hard iron; both fitted per window, linear). Returns the
+    best of the 48 signed permutations A (use A · mag) and how much better it fits than the
+    axes as given (the ratio of the residuals; about 1 when the axes are right or the
+    recording turns too little to tell).
+    """
+    from scipy.spatial.transform import Rotation
+
+    ok = np.isfinite(mag).all(axis=1)
+    t = np.cumsum(dt)
+    R = Rotation.from_quat(np.asarray(q_rel)[:, [1, 2, 3, 0]]).as_matrix()  # body -> navigation
+    perms = _signed_permutations()
+    rss = np.zeros(len(perms))
+    edges = np.arange(t[0], t[-1] + window_s, window_s)
+    for a, b in zip(edges[:-1], edges[1:]):
+        k = np.flatnonzero(ok & (t >= a) & (t < b))
+        if k.size < 20:
+            continue
+        Rt = R[k].transpose(0, 2, 1)                       # navigation -> body
+        # rows of m_i = sum_j Rt[i, j] v_j + h_i: design (3n x 6)
+        D = np.zeros((3 * k.size, 6))
+        for i in range(3):
+            D[i::3, :3] = Rt[:, i, :]
+            D[i::3, 3 + i] = 1.0
+        pinv = np.linalg.pinv(D)
+        for n, A in enumerate(perms):
+            y = (mag[k] @ A.T).reshape(-1)
+            r = y - D @ (pinv @ y)
+            rss[n] += float(r @ r)
+    if not rss.any():
+        return np.eye(3), 1.0
+    best = int(np.argmin(rss))
+    given = next(n for n, A in enumerate(perms) if np.array_equal(A, np.eye(3)))
+    return perms[best], float(np.sqrt(rss[given] / max(rss[best], 1e-300)))

@@ -94,7 +94,8 @@ def _chunk(tab, want, names, lay) -> dict:
 
 
 def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_order="wxyz", chunk_rows=200_000,
-            read_kw: Optional[dict] = None, progress=None, mag: Optional[bool] = None, heading=None) -> dict:
+            read_kw: Optional[dict] = None, progress=None, mag: Optional[bool] = None, heading=None,
+            mag_axes: Optional[str] = None) -> dict:
     """:func:`dcmimu.estimate` over a CSV in chunks, the rows appended to ``output`` (CSV).
     ``mag``: use the magnetometer columns when there are any (None), never (False), or
     require them (True); ``heading``: HeadingParams. Returns a summary: samples, duration_s, dt
@@ -136,6 +137,10 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
                         warnings.warn(f"{path}: the magnetometer columns hold no usable sample at the start (all "
                                       "zero or empty); the heading stays relative", DcmimuWarning, stacklevel=2)
                         mag_off, m = True, None
+                if m is not None and mag_axes:
+                    from dcmimu.heading import parse_axes
+
+                    m = m @ parse_axes(mag_axes).T
                 res = estimate(ch["gyr"], ch["acc"], params=params, init=init, state=state, mag=m,
                                heading=heading if m is not None else None, **timing)
             for w in caught:
