@@ -277,3 +277,18 @@ def test_the_drift_rate_state_learns_what_the_gyroscope_leaves_about_the_vertica
     e_on = np.degrees(error_angles(on.quat, sim.quat, None, "none")["heading"])[late]
     e_off = np.degrees(error_angles(off.quat, sim.quat, None, "none")["heading"])[late]
     assert np.sqrt(np.mean(e_on ** 2)) < 0.5 * np.sqrt(np.mean(e_off ** 2))
+
+
+def test_a_start_beside_a_magnet_is_undone_once_the_true_field_holds(hand):
+    """The reference is taken from the first sample, next to a magnet that the sensor then
+    leaves: the true field is 'disturbed' from then on. Once it has held through turns three
+    times as long as the first reference was ever confirmed, it becomes the reference."""
+    sim, _ = hand
+    mr = measure_mag(sim.truth, disturbances=[StationaryMagnet(-12.5, 25.0, 40.0)], seed=2)
+    res = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag)
+    e = heading_err_deg(res, sim)
+    k = np.flatnonzero(res.mag_status == H.MAG_NEW_FIELD)
+    assert k.size == 1 and sim.t[k[0]] < 60.0
+    assert e[sim.t < 10].min() > 20.0 and e[sim.t > sim.t[k[0]] + 1].max() < 1.0
+    stuck = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(rehome=False))
+    assert heading_err_deg(stuck, sim)[sim.t > 60].min() > 20.0      # mutation: it never gets out

@@ -110,6 +110,11 @@ class HeadingParams:
         After a disturbance of at least 3 s the samples count less for a while: the update's
         noise is multiplied by 1 + 9·exp(−t / settle_s), t the time since it ended (s), since one
         that fades passes the tests before it is gone. 0 = off.
+    rehome : bool
+        A field that stays put in the room, through at least a full turn of the sensor, for
+        three times as long as the reference was ever confirmed (and at least 20 s) becomes the
+        reference, its horizontal part north: the filter started in a disturbance (beside a
+        magnet or steel) and the reference was that disturbance.
     self_cal_s, self_cal_turn : float
         Self-calibration of the hard iron: over windows of ``self_cal_s`` (s; 0 = off) in which
         the sensor turns at least ``self_cal_turn`` (rad) and most samples are found disturbed,
@@ -137,15 +142,16 @@ class HeadingParams:
     recover: bool = True
     rollback_s: float = 1.5
     settle_s: float = 3.0
+    rehome: bool = True
     self_cal_s: float = 10.0
     self_cal_turn: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name == "recover":
+            if f.name in ("recover", "rehome"):
                 if not isinstance(v, bool):
-                    raise InputError(f"HeadingParams.recover must be True or False, got {v!r}")
+                    raise InputError(f"HeadingParams.{f.name} must be True or False, got {v!r}")
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise InputError(f"HeadingParams.{f.name} must be a finite number, got {v!r}")
@@ -167,7 +173,8 @@ class HeadingParams:
                    "GATE2": self.gate ** 2, "CAND_S": self.candidate_s, "CAND_STD_REL": self.candidate_std_rel,
                    "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s,
                    "RECOVER": 1.0 if self.recover else 0.0, "ROLLBACK_S": self.rollback_s,
-                   "SETTLE_S": self.settle_s, "SELF_S": self.self_cal_s, "SELF_TURN": self.self_cal_turn}
+                   "SETTLE_S": self.settle_s, "SELF_S": self.self_cal_s, "SELF_TURN": self.self_cal_turn,
+                   "REHOME": 1.0 if self.rehome else 0.0}
         return np.array([float(by_slot[row[0]]) for row in _hk.HCONFIG])
 
 

@@ -63,6 +63,12 @@ HSTATE = (
     ("HIST_N", 1, "entries in HIST"),
     ("ROLLED", 1, "1 once the current disturbance has rolled delta back"),
     ("SINCE", 1, "time since the last disturbance of at least SETTLE_MIN_S ended, s"),
+    ("CONF_T", 1, "time the current reference has been confirmed (samples used), s"),
+    ("RH_SUM", 3, "re-homing: sums of the field in the current navigation frame since the disturbance began"),
+    ("RH_SQ", 3, "re-homing: sums of its squares"),
+    ("RH_N", 1, "re-homing: samples"),
+    ("RH_T", 1, "re-homing: time, s"),
+    ("RH_ROT", 1, "re-homing: angle turned, rad"),
     ("SC_ATA", 21, "self-calibration window: upper triangle of A^T A of m = R^T v + h in (v, h) (6 unknowns)"),
     ("SC_ATB", 6, "self-calibration window: A^T m"),
     ("SC_BTB", 1, "self-calibration window: sum of |m|^2"),
@@ -98,6 +104,8 @@ HCONFIG = (
     ("RECOVER", "1 = take a heading discrepancy that holds at every orientation over (recovery after a drift)"),
     ("ROLLBACK_S", "when a disturbance has lasted ROLLBACK_AFTER_S, delta goes back to its value this long before "
                    "it was detected (a slowly growing disturbance passes the tests at first), s; 0 = off"),
+    ("REHOME", "1 = a field steady in the room through turns for three times as long as the reference was ever "
+               "confirmed (and REHOME_MIN_S) becomes the reference, heading included (a start in a disturbance)"),
     ("SELF_S", "self-calibration: length of its windows, s; 0 = off"),
     ("SELF_TURN", "self-calibration: least turn of the sensor over a window, rad"),
     ("SETTLE_S", "after a disturbance of at least SETTLE_MIN_S the update's noise is inflated by "
@@ -110,17 +118,17 @@ HCFG_LEN = len(HCONFIG)
 # the slot constants, by name (a slot missing from HSTATE or HCONFIG, or one not named here, fails at import)
 (J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
  J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
- J_ROLLED, J_SINCE, J_SC_ATA, J_SC_ATB, J_SC_BTB, J_SC_N, J_SC_T, J_SC_ROT, J_SC_DIST, J_SC_NU2, J_SCR) = (
+ J_ROLLED, J_SINCE, J_CONF_T, J_RH_SUM, J_RH_SQ, J_RH_N, J_RH_T, J_RH_ROT, J_SC_ATA, J_SC_ATB, J_SC_BTB, J_SC_N, J_SC_T, J_SC_ROT, J_SC_DIST, J_SC_NU2, J_SCR) = (
     HSTATE_OFFSETS[n] for n in (
     "INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N", "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ",
     "NACC", "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
-    "ROLLED", "SINCE", "SC_ATA", "SC_ATB", "SC_BTB", "SC_N", "SC_T", "SC_ROT", "SC_DIST", "SC_NU2", "SCR"))
+    "ROLLED", "SINCE", "CONF_T", "RH_SUM", "RH_SQ", "RH_N", "RH_T", "RH_ROT", "SC_ATA", "SC_ATB", "SC_BTB", "SC_N", "SC_T", "SC_ROT", "SC_DIST", "SC_NU2", "SCR"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
- D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_SELF_S, D_SELF_TURN, D_SETTLE_S) = (
+ D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_REHOME, D_SELF_S, D_SELF_TURN, D_SETTLE_S) = (
     _CI[n] for n in (
     "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
-    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "SELF_S", "SELF_TURN", "SETTLE_S"))
+    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "REHOME", "SELF_S", "SELF_TURN", "SETTLE_S"))
 
 # scratch offsets inside SCR
 _S_R, _S_PRED, _S_DMDD, _S_U, _S_NU, _S_PHT, _S_SI, _S_K, _S_S, _S_M, _S_L, _S_TH, _S_TURN, _S_C0, _S_C1, _S_E = (
@@ -130,6 +138,8 @@ SELF_DELTA_STD = math.radians(1.0)  #: a self-calibration must pin the heading d
 
 HIST_STEP_S = 0.25        #: period of the delta history, s
 ROLLBACK_AFTER_S = 3.0    #: a disturbance this long rolls delta back
+REHOME_MIN_S = 20.0       #: the least time a new field must hold before it can become the reference, s
+REHOME_FACTOR = 3.0       #: ... and this many times as long as the reference was ever confirmed
 SETTLE_MIN_S = 3.0        #: a disturbance this long makes the next samples count less for a while
 
 #: positions in x: the heading offset, its rate, the hard iron (3)
@@ -554,6 +564,9 @@ def _used(hs, hc, R, u, up, dt):
     hs[J_SINCE] += dt
     hs[J_DIST_T] = 0.0
     hs[J_ROLLED] = 0.0
+    hs[J_CONF_T] += dt
+    if hs[J_RH_N] != 0.0:
+        _clear_rehome(hs)
     _remember(hs, dt)
     if hs[J_WIN_N] != 0.0 or hs[J_WIN_ROT] != 0.0:
         _clear_window(hs)
@@ -648,6 +661,58 @@ def _recover(hs, hc, R, u, r0, r1, b, dt, turned, failed):
 
 
 @njit(**_NB)
+def _clear_rehome(hs):
+    for i in range(3):
+        hs[J_RH_SUM + i] = 0.0
+        hs[J_RH_SQ + i] = 0.0
+    hs[J_RH_N] = hs[J_RH_T] = hs[J_RH_ROT] = 0.0
+
+
+@njit(**_NB)
+def _rehome(hs, hc, e, b, dt):
+    """A field e (in the current navigation frame) that has held steady through turns for
+    three times as long as the reference was ever confirmed, and at least REHOME_MIN_S: the reference
+    itself was the disturbance (the filter started near a magnet or steel). It becomes the
+    reference, and its horizontal part north. Returns True then."""
+    for i in range(3):
+        hs[J_RH_SUM + i] += e[i]
+        hs[J_RH_SQ + i] += e[i] * e[i]
+    hs[J_RH_N] += 1.0
+    hs[J_RH_T] += dt
+    hs[J_RH_ROT] += hs[J_SCR + _S_TURN]
+    if hs[J_RH_T] < max(REHOME_MIN_S, REHOME_FACTOR * hs[J_CONF_T]) or hs[J_RH_ROT] < 2.0 * math.pi:
+        return False
+    n = hs[J_RH_N]
+    worst = 0.0
+    mu = (hs[J_RH_SUM] / n, hs[J_RH_SUM + 1] / n, hs[J_RH_SUM + 2] / n)
+    for i in range(3):
+        worst = max(worst, math.sqrt(max(hs[J_RH_SQ + i] / n - mu[i] * mu[i], 0.0)))
+    if worst > hc[D_CAND_STD_REL] * b:
+        _clear_rehome(hs)   # not steady: start again
+        return False
+    bh = math.hypot(mu[0], mu[1])
+    if not (bh > 1e-9):
+        _clear_rehome(hs)
+        return False
+    hs[J_X + XD] += 0.5 * math.pi - math.atan2(mu[1], mu[0])
+    hs[J_MREF] = 0.0
+    hs[J_MREF + 1] = bh
+    hs[J_MREF + 2] = mu[2]
+    for j in range(NX):  # delta starts again from the window's field: no correlation with the rest
+        hs[J_P + XD * NX + j] = 0.0
+        hs[J_P + j * NX + XD] = 0.0
+    hs[J_P + XD * (NX + 1)] = (worst / bh) ** 2 + (hc[D_SIGMA_REL] * b / bh) ** 2 / n
+    hs[J_HOME] = 1.0
+    hs[J_CONF_T] = hs[J_RH_T]
+    hs[J_DIST_T] = 0.0
+    hs[J_NACC] += 1.0
+    _clear_rehome(hs)
+    _clear_window(hs)
+    _clear_gate(hs)
+    return True
+
+
+@njit(**_NB)
 def _disturbed(hs, hc, sc, R, m, u, b, dt, cd, sd):
     """A rejected sample: collect the candidates, and take one over when it holds."""
     hs[J_DIST_T] += dt
@@ -667,6 +732,8 @@ def _disturbed(hs, hc, sc, R, m, u, b, dt, cd, sd):
     for i in range(3):
         hs[J_ESUM + i] += e[i]
         hs[J_ESQ + i] += e[i] * e[i]
+    if hc[D_REHOME] != 0.0 and _rehome(hs, hc, e, b, dt):
+        return NEW_FIELD
     if hs[J_WIN_T] < hc[D_CAND_S]:
         return DISTURBED
     n = hs[J_WIN_N]
