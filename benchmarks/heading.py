@@ -12,7 +12,8 @@ Columns:
   mean heading RMSE on a clean field after 10 s; a magnet passed for 30 s (40 µT peak,
   :class:`~dcmimu.simulate.magnetic.StationaryMagnet`): the largest heading error during the
   pass for the industrial handheld and for all cases, and from 10 s after it (all cases);
-  a magnetometer never calibrated (30 µT of hard iron): the mean heading RMSE after 30 s; a magnet attached to the sensor for 30 s: the largest heading
+  a magnetometer never calibrated (30 µT of hard iron): the mean heading RMSE after 30 s; a
+  start beside a magnet the sensor then leaves: the mean heading RMSE after 60 s; a magnet attached to the sensor for 30 s: the largest heading
   error from 5 s after it was attached to the end.
 
 Each row changes one option of ``HeadingParams()``; the last row is VQF 2.1.2 9D (online).
@@ -44,6 +45,7 @@ VARIANTS = {
     "no rollback before a disturbance (rollback_s 0)": dict(rollback_s=0.0),
     "no settling after a disturbance (settle_s 0)": dict(settle_s=0.0),
     "no self-calibration (self_cal_s 0)": dict(self_cal_s=0.0),
+    "no re-homing (rehome False)": dict(rehome=False),
     "hard iron learnt all the time": dict(hard_iron_std_rel=0.02, hard_iron_noise_rel=1e-3),
     "drift-rate state (rate_std 0.01 rad/s)": dict(rate_std=0.01),
     "new-field takeover after 20 s": dict(new_field_s=20.0),
@@ -67,15 +69,15 @@ def _vqf(g, a, m, rate):
 
 
 def sim_columns(run) -> list[float]:
-    """``run(gyr, acc, mag, t, rate) -> quat``: the six simulated columns."""
-    clean, during, after, attached, uncal = [], [], [], [], []
+    """``run(gyr, acc, mag, t, rate) -> quat``: the seven simulated columns."""
+    clean, during, after, attached, uncal, boot = [], [], [], [], [], []
     for plat, grade in CASES:
         sim = _turned(platform_recording(plat, 100.0, grade, seed=1))
         t = sim.t
         s = t[-1] / 3
-        for kind in ("clean", "pass", "attached", "uncalibrated"):
+        for kind in ("clean", "pass", "attached", "uncalibrated", "boot"):
             dist = {"clean": [], "pass": [StationaryMagnet(s, 30.0)], "attached": [AttachedMagnet(s, s + 30)],
-                    "uncalibrated": []}[kind]
+                    "uncalibrated": [], "boot": [StationaryMagnet(-12.5, 25.0, 40.0)]}[kind]
             hard = (30.0, -20.0, 25.0) if kind == "uncalibrated" else (0.0, 0.0, 0.0)
             mag = measure_mag(sim.truth, disturbances=dist, hard_iron=hard, seed=2).mag
             e = np.degrees(error_angles(run(sim.gyr, sim.acc, mag, t, 100.0), sim.quat, None, "none")["heading"])
@@ -86,11 +88,13 @@ def sim_columns(run) -> list[float]:
                 after.append(e[t >= s + 40].max())
             elif kind == "attached":
                 attached.append(e[(t > s + 5)].max())
-            else:
+            elif kind == "uncalibrated":
                 uncal.append(np.sqrt(np.mean(e[t > 30] ** 2)))
+            else:
+                boot.append(np.sqrt(np.mean(e[t > 60] ** 2)))
     # CASES[0] is the industrial handheld: its pass on its own, then the largest of all cases
     return [float(np.mean(clean)), float(during[0]), float(np.max(during)), float(np.max(after)),
-            float(np.max(attached)), float(np.mean(uncal))]
+            float(np.max(attached)), float(np.mean(uncal)), float(np.mean(boot))]
 
 
 def broad_columns(trials, hp) -> list[float]:
@@ -110,7 +114,7 @@ def main() -> None:
 
         trials = load_trials(d)
     head = (f"{'variant':<50}{'BROAD online':>13}{'smoother':>9}{'clean':>8}{'pass (ind.)':>12}{'pass max':>9}"
-            f"{'after':>7}{'attached':>9}{'uncal.':>8}")
+            f"{'after':>7}{'attached':>9}{'uncal.':>8}{'boot':>7}")
     print("BROAD: mean total error, deg; simulated: heading error, deg (see the docstring)")
     print(head)
     for name, kw in VARIANTS.items():
@@ -118,7 +122,7 @@ def main() -> None:
         b = broad_columns(trials, hp) if trials else [math.nan, math.nan]
         sc = sim_columns(lambda g, a, m, t, r: estimate(g, a, t=t, mag=m, heading=hp).quat)
         print(f"{name:<50}{b[0]:>13.2f}{b[1]:>9.2f}{sc[0]:>8.2f}{sc[1]:>12.1f}{sc[2]:>9.1f}{sc[3]:>7.1f}{sc[4]:>9.1f}"
-              f"{sc[5]:>8.1f}", flush=True)
+              f"{sc[5]:>8.1f}{sc[6]:>7.1f}", flush=True)
     try:
         import vqf  # noqa: F401
     except ImportError:
@@ -130,7 +134,7 @@ def main() -> None:
                              for t in trials])), math.nan]
     sc = sim_columns(lambda g, a, m, t, r: _vqf(g, a, m, r))
     print(f"{'VQF 2.1.2 9D online':<50}{vb[0]:>13.2f}{'':>9}{sc[0]:>8.2f}{sc[1]:>12.1f}{sc[2]:>9.1f}{sc[3]:>7.1f}"
-          f"{sc[4]:>9.1f}{sc[5]:>8.1f}")
+          f"{sc[4]:>9.1f}{sc[5]:>8.1f}{sc[6]:>7.1f}")
 
 
 if __name__ == "__main__":
