@@ -6,7 +6,7 @@ heading offset delta that makes it absolute: ``q_abs = Rz(delta - declination) �
 sensor → ENU (x east, y north, z up). It never writes to the DCM filter: a magnetometer that
 fails can only spoil the heading, never roll, pitch or the bias (the paper's design rule).
 
-How it works (``docs/equations.md`` §Heading has the equations):
+How it works (``docs/equations.md`` §9 has the equations):
 
 - delta and a hard-iron offset h (sensor frame) are the states of a small Kalman filter; the
   field measured is modelled as the reference field turned into the sensor frame, plus h;
@@ -17,10 +17,12 @@ How it works (``docs/equations.md`` §Heading has the equations):
   the heading is carried by the bias-corrected gyroscope alone; a lasting disturbance also
   undoes the last 1.5 s before it was caught, and the samples after it count less for a while;
 - a disturbance that turns with the sensor (a magnet or steel fixed to it) is recognised and
-  becomes the new hard-iron offset; a disturbance that stays put in the room for long enough
-  becomes the new reference field.
+  becomes the new hard-iron offset; a magnetometer never calibrated is fitted (field and hard
+  iron together) from its first turns; a field that stays put in the room far longer than the
+  reference was ever confirmed becomes the reference (the filter started beside a magnet);
+- :func:`axes_check` finds a magnetometer whose axes are not the IMU's.
 
-:func:`run` is the batch form; :class:`dcmimu.DCMIMU` runs the same compiled step per sample.
+:func:`run` is the batch form, :func:`smooth` the offline one; :class:`dcmimu.DCMIMU` runs the same compiled step per sample.
 """
 
 from __future__ import annotations
