@@ -48,7 +48,6 @@ HSTATE = (
     ("HSQ", 3, "window sums of its squares"),
     ("ESUM", 3, "window sums of the field candidate Rz(delta) R_rel (m - h)"),
     ("ESQ", 3, "window sums of its squares"),
-    ("NACC", 1, "number of candidates taken over (hard iron or field)"),
     ("GATE_T", 1, "time in the current recovery window (samples whose norm and dip fit), s"),
     ("GATE_ROT", 1, "angle the sensor turned in that window, rad"),
     ("OFF", 2, "sum and sum of squares, over that window, of the delta each sample implies (relative to "
@@ -117,11 +116,11 @@ HSTATE_OFFSETS, HST_LEN = _offsets(HSTATE)
 HCFG_LEN = len(HCONFIG)
 # the slot constants, by name (a slot missing from HSTATE or HCONFIG, or one not named here, fails at import)
 (J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
- J_NACC, J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
+ J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
  J_ROLLED, J_SINCE, J_CONF_T, J_RH_SUM, J_RH_SQ, J_RH_N, J_RH_T, J_RH_ROT, J_SC_ATA, J_SC_ATB, J_SC_BTB, J_SC_N, J_SC_T, J_SC_ROT, J_SC_DIST, J_SC_NU2, J_SCR) = (
     HSTATE_OFFSETS[n] for n in (
     "INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N", "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ",
-    "NACC", "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
+    "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
     "ROLLED", "SINCE", "CONF_T", "RH_SUM", "RH_SQ", "RH_N", "RH_T", "RH_ROT", "SC_ATA", "SC_ATB", "SC_BTB", "SC_N", "SC_T", "SC_ROT", "SC_DIST", "SC_NU2", "SCR"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
@@ -178,10 +177,7 @@ def _start(hs, hc, R, m):
         return
     for i in range(NX):
         hs[J_X + i] = 0.0
-    hs[J_X + XD] = 0.5 * math.pi - math.atan2(e1, e0)
-    hs[J_MREF] = 0.0
-    hs[J_MREF + 1] = bh
-    hs[J_MREF + 2] = e2
+    _adopt(hs, e0, e1, e2, 0.0)
     b = math.sqrt(bh * bh + e2 * e2)
     P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
     P[:, :] = 0.0
@@ -189,9 +185,21 @@ def _start(hs, hc, R, m):
     P[XB, XB] = hc[D_BETA_STD0] ** 2
     for i in range(3):
         P[XH + i, XH + i] = (hc[D_H_STD0_REL] * b) ** 2
-    hs[J_HOME] = 1.0
     hs[J_SINCE] = 1e9
     hs[J_INIT] = 1.0
+
+
+@njit(**_NB)
+def _adopt(hs, e0, e1, e2, delta0):
+    """The field e (in the navigation frame that delta0 gives) becomes the reference: delta turns
+    its horizontal part to north, m_ref = (0, |e_h|, e_up). Returns |e_h|."""
+    bh = math.hypot(e0, e1)
+    hs[J_X + XD] = delta0 + 0.5 * math.pi - math.atan2(e1, e0)
+    hs[J_MREF] = 0.0
+    hs[J_MREF + 1] = bh
+    hs[J_MREF + 2] = e2
+    hs[J_HOME] = 1.0
+    return bh
 
 
 @njit(**_NB)
@@ -225,9 +233,8 @@ def _clear_window(hs):
 
 
 @njit(**_NB)
-def _window_std(hs, j_sum, j_sq):
-    """Largest per-axis std of a window's candidate."""
-    n = hs[J_WIN_N]
+def _window_std(hs, j_sum, j_sq, n):
+    """Largest per-axis std of a candidate from its n-sample sums (at j_sum) and sums of squares (at j_sq)."""
     worst = 0.0
     for i in range(3):
         mu = hs[j_sum + i] / n
@@ -459,21 +466,16 @@ def _self_solve(hs, hc, n):
 @njit(**_NB)
 def _self_take_over(hs, hc, th, bh, bv, sigma, var_delta):
     """The self-calibration's fit th = (v, h) becomes the state: v = Rz(-delta) (0, B_h, B_v)."""
-    hs[J_X + XD] = 0.5 * math.pi - math.atan2(th[1], th[0])
+    _adopt(hs, th[0], th[1], th[2], 0.0)
     for i in range(3):
         hs[J_X + XH + i] = th[3 + i]
-    hs[J_MREF] = 0.0
-    hs[J_MREF + 1] = bh
-    hs[J_MREF + 2] = th[2]
     P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
     P[:, :] = 0.0
     P[XD, XD] = var_delta
     P[XB, XB] = hc[D_BETA_STD0] ** 2
     for i in range(3):
         P[XH + i, XH + i] = sigma * sigma / 4.0 + (hc[D_H_STD0_REL] * bv) ** 2
-    hs[J_HOME] = 1.0
     hs[J_DIST_T] = 0.0
-    hs[J_NACC] += 1.0
     _clear_window(hs)
     _clear_gate(hs)
 
@@ -683,29 +685,21 @@ def _rehome(hs, hc, e, b, dt):
     if hs[J_RH_T] < max(REHOME_MIN_S, REHOME_FACTOR * hs[J_CONF_T]) or hs[J_RH_ROT] < 2.0 * math.pi:
         return False
     n = hs[J_RH_N]
-    worst = 0.0
     mu = (hs[J_RH_SUM] / n, hs[J_RH_SUM + 1] / n, hs[J_RH_SUM + 2] / n)
-    for i in range(3):
-        worst = max(worst, math.sqrt(max(hs[J_RH_SQ + i] / n - mu[i] * mu[i], 0.0)))
+    worst = _window_std(hs, J_RH_SUM, J_RH_SQ, n)
     if worst > hc[D_CAND_STD_REL] * b:
         _clear_rehome(hs)   # not steady: start again
         return False
-    bh = math.hypot(mu[0], mu[1])
-    if not (bh > 1e-9):
+    if not (math.hypot(mu[0], mu[1]) > 1e-9):
         _clear_rehome(hs)
         return False
-    hs[J_X + XD] += 0.5 * math.pi - math.atan2(mu[1], mu[0])
-    hs[J_MREF] = 0.0
-    hs[J_MREF + 1] = bh
-    hs[J_MREF + 2] = mu[2]
+    bh = _adopt(hs, mu[0], mu[1], mu[2], hs[J_X + XD])
     for j in range(NX):  # delta starts again from the window's field: no correlation with the rest
         hs[J_P + XD * NX + j] = 0.0
         hs[J_P + j * NX + XD] = 0.0
     hs[J_P + XD * (NX + 1)] = (worst / bh) ** 2 + (hc[D_SIGMA_REL] * b / bh) ** 2 / n
-    hs[J_HOME] = 1.0
     hs[J_CONF_T] = hs[J_RH_T]
     hs[J_DIST_T] = 0.0
-    hs[J_NACC] += 1.0
     _clear_rehome(hs)
     _clear_window(hs)
     _clear_gate(hs)
@@ -740,8 +734,8 @@ def _disturbed(hs, hc, sc, R, m, u, b, dt, cd, sd):
     tol = hc[D_CAND_STD_REL] * b
     flag = DISTURBED
     P = hs[J_P:J_P + NX * NX].reshape((NX, NX))
-    std_body = _window_std(hs, J_HSUM, J_HSQ)
-    std_room = _window_std(hs, J_ESUM, J_ESQ)
+    std_body = _window_std(hs, J_HSUM, J_HSQ, n)
+    std_room = _window_std(hs, J_ESUM, J_ESQ, n)
     if (hc[D_CAND_ROT] > 0.0 and hs[J_WIN_ROT] >= hc[D_CAND_ROT] and std_body <= tol
             and std_body <= 0.5 * std_room):
         # a new hard-iron offset: the rest of the field turns with the sensor as the reference
@@ -762,24 +756,28 @@ def _disturbed(hs, hc, sc, R, m, u, b, dt, cd, sd):
         hs[J_HOME] = 0.0
         flag = NEW_FIELD
     if flag != DISTURBED:
-        hs[J_NACC] += 1.0
         hs[J_DIST_T] = 0.0
     _clear_window(hs)
     return flag
 
 
 @njit(**_NB)
-def absolute(hs, q, decl, out_q):
-    """out_q = Rz(delta - decl) q: the absolute orientation (z up, y true north with decl)."""
+def _absolute(hs, q, decl):
+    """Rz(delta - decl) q as a tuple (w, x, y, z), w >= 0: the absolute orientation (z up, y
+    true north with decl)."""
     a = 0.5 * (hs[J_X + XD] - decl)
     cw, sz = math.cos(a), math.sin(a)
-    out_q[0] = cw * q[0] - sz * q[3]
-    out_q[1] = cw * q[1] - sz * q[2]
-    out_q[2] = cw * q[2] + sz * q[1]
-    out_q[3] = cw * q[3] + sz * q[0]
-    if out_q[0] < 0.0:
-        for i in range(4):
-            out_q[i] = -out_q[i]
+    w = cw * q[0] - sz * q[3]
+    sign = -1.0 if w < 0.0 else 1.0
+    return (sign * w, sign * (cw * q[1] - sz * q[2]), sign * (cw * q[2] + sz * q[1]), sign * (cw * q[3] + sz * q[0]))
+
+
+@njit(**_NB)
+def absolute(hs, q, decl, out_q):
+    """out_q = Rz(delta - decl) q (see :func:`_absolute`)."""
+    r = _absolute(hs, q, decl)
+    for i in range(4):
+        out_q[i] = r[i]
 
 
 @njit(**_NB)
@@ -789,14 +787,9 @@ def run_batch(hs, hc, q, mag, h, decl, out_q, out_delta, out_std, out_flag):
     for k in range(q.shape[0]):
         qk = (q[k, 0], q[k, 1], q[k, 2], q[k, 3])
         out_flag[k] = step(hs, hc, qk, (mag[k, 0], mag[k, 1], mag[k, 2]), h[k])
-        a = 0.5 * (hs[J_X + XD] - decl)
-        cw, sz = math.cos(a), math.sin(a)
-        w = cw * qk[0] - sz * qk[3]
-        sign = -1.0 if w < 0.0 else 1.0
-        out_q[k, 0] = sign * w
-        out_q[k, 1] = sign * (cw * qk[1] - sz * qk[2])
-        out_q[k, 2] = sign * (cw * qk[2] + sz * qk[1])
-        out_q[k, 3] = sign * (cw * qk[3] + sz * qk[0])
+        r = _absolute(hs, qk, decl)
+        for i in range(4):
+            out_q[k, i] = r[i]
         out_delta[k] = hs[J_X + XD]
         out_std[k] = math.sqrt(max(hs[J_P], 0.0))  # P[XD, XD]
 
