@@ -100,12 +100,6 @@ def _check_mag_axes(path, gyr, acc, mag, params, options, rec) -> None:
                       f"the gyroscope's (CLI: --mag-axes {best})", DcmimuWarning, stacklevel=2)
 
 
-def _heading_usable(mag) -> bool:
-    from dcmimu.heading import usable
-
-    return usable(mag)
-
-
 def _summary(res, rec) -> dict:
     dt = np.asarray(res.dt)
     med = float(np.median(dt))
@@ -160,6 +154,8 @@ def process_file(path, output: Optional[str], options: Options = Options(),
                               heading=HeadingParams(declination=math.radians(options.declination_deg)),
                               mag_axes=options.mag_axes)
         return FileRun(None, None, summ.pop("warnings"), None, summ)
+    from dcmimu.heading import usable as _mag_usable
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DcmimuWarning)
         rec = read(path, columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
@@ -168,11 +164,11 @@ def process_file(path, output: Optional[str], options: Options = Options(),
         gyr, acc, mag = rec.gyr, rec.acc, rec.mag
         if options.mag is False:
             mag = None
-        elif mag is not None and not options.mag and not _heading_usable(mag):
+        elif mag is not None and not options.mag and not _mag_usable(mag):
             warnings.warn(f"{path}: the magnetometer columns hold no usable sample (all zero or empty); the "
                           "heading stays relative", DcmimuWarning, stacklevel=2)
             mag = None
-        elif options.mag and mag is not None and not _heading_usable(mag):
+        elif options.mag and mag is not None and not _mag_usable(mag):
             raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but its columns hold no "
                              "usable sample (all zero or empty)")
         elif options.mag and mag is None:

@@ -191,12 +191,17 @@ class HeadingRun:
     state: np.ndarray       #: the kernel state after the last sample
 
 
+def _good_rows(m: np.ndarray) -> np.ndarray:
+    """The rows of an N×3 magnetometer array that are a sample: finite and not zero."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        size = np.linalg.norm(m, axis=1)
+    return np.isfinite(size) & (size > 0)
+
+
 def usable(mag: np.ndarray) -> bool:
     """Whether a magnetometer array (N×3) has at least one finite, non-zero sample (loggers
     without a magnetometer often write zeros in its columns)."""
-    m = np.asarray(mag, dtype=float)
-    size = np.linalg.norm(m, axis=1)
-    return bool((np.isfinite(size) & (size > 0)).any())
+    return bool(_good_rows(np.asarray(mag, dtype=float)).any())
 
 
 def as_mag(mag, n: int, require_sample: bool = True) -> np.ndarray:
@@ -218,7 +223,7 @@ def as_mag(mag, n: int, require_sample: bool = True) -> np.ndarray:
     size = np.linalg.norm(m, axis=1)
     if np.nanmax(size, initial=0.0) > 1e9:
         raise InputError(f"mag reaches {np.nanmax(size):.3g}: no magnetometer reads that (wrong column?)")
-    good = np.isfinite(size) & (size > 0)
+    good = _good_rows(m)
     if require_sample and not good.any():
         raise InputError("mag has no finite, non-zero sample: nothing to take a heading from")
     m[~good] = np.nan
