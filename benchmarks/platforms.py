@@ -32,11 +32,11 @@ def variants() -> list[tuple[str, Params]]:
     D = Params()
     return [
         ("Params() (default)", D),
-        ("  no bias hold (bias_hold = 0)", D.replace(bias_hold=0.0)),
-        ("  hold without the bias-std fade", D.replace(hold_bias_std=0.0)),
-        ("  hold without the rate condition", D.replace(hold_tilt_rate=0.0)),
+        ("  no bias hold (bias_hold=None)", D.replace(bias_hold=None)),
+        ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
+        ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),
-        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=0.0)),
+        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None)),
         ("Params.paper()", Params.paper()),
     ]
 

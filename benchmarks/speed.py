@@ -78,7 +78,7 @@ def main() -> None:
 
     rows = []
     for label, params in (("dcmimu.estimate, Params()", dcmimu.Params()),
-                          ("dcmimu.estimate, six states (gyr_scale_std=0)", dcmimu.Params(gyr_scale_std=0.0)),
+                          ("dcmimu.estimate, six states (gyr_scale=None)", dcmimu.Params(gyr_scale=None)),
                           ("dcmimu.estimate, Params.paper()", dcmimu.Params.paper())):
         t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, params=params), args.repeat)
         rows.append((label, t / n * 1e6))

@@ -46,7 +46,7 @@ def rms(e: np.ndarray) -> float:
 def main() -> None:
     d = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
     trials = load_trials(d)
-    fixed = Params(p_bias2_init=1e-14, q_bias2=1e-16, rest_gyr_thresh=0.0)  # bias given, not learnt
+    fixed = Params(p_bias2_init=1e-14, q_bias2=1e-16, rest=None, motion_bias=None)  # bias given, not learnt
     print(f"{'trial':<16}{'forward':>9}{'reversed':>9}{'fwd, smoothed bias':>20}{'fwd, rest bias':>16}")
     rows, octs = [], []
     for t in trials:

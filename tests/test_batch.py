@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from dcmimu import Params
+from dcmimu import LowPass, Params
 from dcmimu import batch as bt
 from dcmimu.cli import main
 from dcmimu.experiments.benchmark import load_trials
@@ -94,7 +94,7 @@ def test_local_dask_cluster_reproduces_the_results(files, tmp_path):
 def test_sweep_kernel_agrees_with_estimate(files):
     d, _, _ = files
     trials = load_trials(d)
-    ps = [Params(), Params(acc_lowpass_s=0.5), Params.paper(), Params(rest_gyr_thresh=0.0)]
+    ps = [Params(), Params(lowpass=LowPass(tau_s=0.5)), Params.paper(), Params(rest=None, motion_bias=None)]
     E = evaluate_many(ps, trials)
     for i, p in enumerate(ps):
         inc, hd = evaluate(p, trials)

@@ -66,8 +66,8 @@ def test_benchmark_cli_writes_table_files_and_plot(trial_dir, tmp_path):
 
 def test_tune_improves_a_bad_start_on_held_out_trials(trial_dir):
     trials = bm.load_trials(trial_dir)
-    bad = Params().replace(q_dcm2=Params().q_dcm2 * 300, acc_lowpass_s=0.1)
-    res = tn.tune(trials, bad, names=("q_dcm2", "acc_lowpass_s"), folds=3, max_evals=25)
+    bad = Params().with_values({"q_dcm2": Params().q_dcm2 * 300, "lowpass.tau_s": 0.1})
+    res = tn.tune(trials, bad, names=("q_dcm2", "lowpass.tau_s"), folds=3, max_evals=25)
     assert res.inclination < 0.7 * res.start_inclination
     # held out: parameters fitted on two trials do better on the third than the start does
     # (pooled over the folds; the start was not fitted, so its error is its held-out error)

@@ -46,7 +46,7 @@ def recordings(draw):
     else:
         step = draw(st.sampled_from([1e-12, 1e-6, 0.01, 3600.0]))
         timing = {"t": np.cumsum(np.full(n, step))}
-    params = draw(st.sampled_from([Params(), Params.paper(), Params.cpp(), Params(gyr_scale_std=0.0)]))
+    params = draw(st.sampled_from([Params(), Params.paper(), Params.cpp(), Params(gyr_scale=None)]))
     return gyr, acc, timing, params
 
 
@@ -85,13 +85,13 @@ def test_streaming_rows_are_finite_or_refused(rec, dt):
 
 @FUZZ
 @given(st.dictionaries(st.sampled_from(["g0", "q_dcm2", "q_bias2", "r_acc2", "r_a2", "p_dcm2_init", "p_bias2_init",
-                                        "acc_lowpass_s", "rest_gyr_thresh", "bias_hold", "gyr_scale_std",
-                                        "follow_s", "joseph", "rate_independent"]),
+                                        "lowpass.tau_s", "rest.gyr_thresh", "bias_hold.fraction",
+                                        "gyr_scale.std", "bias_hold.follow_s", "joseph", "rate_independent"]),
                        st.sampled_from([0.0, 1e-12, 0.3, 1.0, 7.0, 1e5, 1e6, 1e7, 1e30, 1e300, -1.0, math.nan,
                                         "no", True, None]), max_size=4))
 def test_params_are_valid_or_refused(kw):
     try:
-        p = Params(**kw)
+        p = Params().with_values(kw)
     except InputError:
         return
     rng = np.random.default_rng(1)

@@ -1,13 +1,14 @@
 """The DCM-IMU filter: reference agreement, analytic cases, invariants, streaming = batch."""
 
 import math
+import pathlib
 import warnings
 
 import numpy as np
 import pytest
 
 import dcmimu
-from dcmimu import DCMIMU, InputError, Params, estimate
+from dcmimu import DCMIMU, BiasHold, GyrScale, InputError, Params, estimate
 from tests.conftest import synthetic_motion
 from tests.reference import reference_filter
 
@@ -83,7 +84,7 @@ def test_exact_prediction_preserves_tilt_under_fast_spin():
     axis = np.array([0.3, -0.2, 0.9])
     axis /= np.linalg.norm(axis)
     w = np.radians(2000.0) * axis
-    p = Params(acc_lowpass_s=0.0, rest_gyr_thresh=0.0, q_dcm2=1e-30)
+    p = Params(lowpass=None, rest=None, motion_bias=None, q_dcm2=1e-30)
     f = DCMIMU(p, init="params")
     for _ in range(n):
         f.update(w, [np.nan] * 3, 1.0 / rate)
@@ -165,7 +166,7 @@ def test_exact_prediction_jacobian_matches_finite_differences():
     Fd = np.column_stack([(f(x + eps * e) - f(x - eps * e)) / (2 * eps) for e in np.eye(6)])
     A = rng.normal(size=(6, 6))
     P0 = A @ A.T
-    f1 = DCMIMU(Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, acc_lowpass_s=0.0, rest_gyr_thresh=0.0), init="params")
+    f1 = DCMIMU(Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, lowpass=None, rest=None, motion_bias=None), init="params")
     f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=f1.get_state().raw))
     f1.update(w, np.full(3, np.nan), h)
     cc = f(x)[:3]
@@ -320,15 +321,14 @@ def test_params_validation_and_paper():
     assert (p.g0, p.q_dcm2, p.q_bias2, p.r_acc2, p.r_a2, p.p_dcm2_init, p.p_bias2_init) == (
         9.8189, 0.1**2, 0.0001**2, 0.5**2, 10.0**2, 1.0, 0.1**2)
     assert (p.prediction, p.yaw_method, p.joseph, p.rate_independent) == ("first_order", "published", True, False)
-    assert p.acc_lowpass_s == p.rest_gyr_thresh == p.q_scale2 == p.s_clamp == p.p_increment == 0.0
-    assert p.p_dcm2_accel_init == 0.0
-    assert p.motion_bias_memory_s == p.r_acc2_still == p.motion_bias_std == p.gyr_scale_std == 0.0
+    assert p.q_scale2 == p.s_clamp == p.p_increment == p.p_dcm2_accel_init == 0.0
+    assert p.lowpass is p.rest is p.motion_bias is p.slow_turn is p.gyr_scale is p.bias_hold is None
     assert Params() != p and Params.cpp() == p.replace(s_clamp=1e-8, p_increment=1e-10)
-    for name in ("r_acc2_still", "r_still_bias_std", "motion_bias_memory_s"):
-        with pytest.raises(ValueError, match=name):
-            Params(**{name: -1.0})
-    with pytest.raises(ValueError, match="r_still_rate"):
-        Params(r_still_rate=0.0)
+    for path in ("slow_turn.r_acc2", "slow_turn.bias_std", "motion_bias.memory_s"):
+        with pytest.raises(ValueError, match=path.split(".")[1]):
+            Params().with_values({path: -1.0})
+    with pytest.raises(ValueError, match="rate"):
+        Params().with_values({"slow_turn.rate": 0.0})
     with pytest.raises(ValueError, match="prediction"):
         Params(prediction="magic")
     with pytest.raises(ValueError, match="g0"):
@@ -419,9 +419,9 @@ def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
     from dcmimu.simulate import simulate
     bias = np.radians([5.0, -4.0, 6.0])
     s = simulate(60, 200.0, motion="mixed", seed=seed, rest_s=0.0, gyr_bias=bias)
-    wide = Params(p_bias2_init=np.radians(20.0) ** 2, bias_hold=0.0)
+    wide = Params(p_bias2_init=np.radians(20.0) ** 2, bias_hold=None)
     on = estimate(s.gyr, s.acc, t=s.t, params=wide)
-    off = estimate(s.gyr, s.acc, t=s.t, params=wide.replace(lowpass_bias_coupling=False))
+    off = estimate(s.gyr, s.acc, t=s.t, params=wide.with_values({"lowpass.bias_coupling": False}))
     e_on = rmse(on.quat, s.quat, s.movement).inclination
     e_off = rmse(off.quat, s.quat, s.movement).inclination
     assert e_on < 0.8 and e_on < 0.6 * e_off
@@ -431,7 +431,7 @@ def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
 
 
 def test_bias_variance_rises_when_motion_resumes():
-    """After a detected rest, the first step in motion adds motion_bias_std^2 to each bias variance."""
+    """After a detected rest, the first step in motion adds motion_bias.std^2 to each bias variance."""
     p = Params()
     f = DCMIMU(p)
     acc = np.array([0.0, 0.0, p.g0])
@@ -444,13 +444,13 @@ def test_bias_variance_rises_when_motion_resumes():
     assert f.get_state().raw[dcmimu._kernels.dcm.I_REST] == 0.0
     grow = np.diag(f.cov)[3:6] - before
     q = 0.01 * p.q_bias2  # the step's own process noise
-    assert np.allclose(grow, p.motion_bias_std**2 + q, rtol=0.05)
-    g = DCMIMU(p.replace(motion_bias_std=0.0))
+    assert np.allclose(grow, p.motion_bias.std**2 + q, rtol=0.05)
+    g = DCMIMU(p.replace(motion_bias=None))
     for _ in range(500):
         g.update(still, acc, 0.01)
     b0 = np.diag(g.cov)[3:6].copy()
     g.update(still + np.radians([40.0, 0.0, 0.0]), acc + [0.0, 2.0, 0.0], 0.01)
-    assert np.all(np.diag(g.cov)[3:6] - b0 < 0.1 * p.motion_bias_std**2)
+    assert np.all(np.diag(g.cov)[3:6] - b0 < 0.1 * p.motion_bias.std**2)
 
 
 def _rest_motion_rest_motion(rate=100.0, offset=(0.08, -0.06, 0.05), seed=0):
@@ -494,9 +494,9 @@ def test_motion_bias_memory_starts_the_next_motion_from_the_learnt_offset():
     offset = np.radians([0.08, -0.06, 0.05])
     second = np.flatnonzero(moving)[int(40 * rate)]  # first sample of the second motion
     on = estimate(gyr, acc, rate=rate)
-    off = estimate(gyr, acc, rate=rate, params=Params(motion_bias_memory_s=0.0))
+    off = estimate(gyr, acc, rate=rate, params=Params().with_values({"motion_bias.memory_s": 0.0}))
     # the motion is detected a little late (it starts slowly): there the bias std jumps up
-    resumed = second + int(np.argmax(on.bias_std[second:, 0] > 0.5 * Params().motion_bias_std))
+    resumed = second + int(np.argmax(on.bias_std[second:, 0] > 0.5 * Params().motion_bias.std))
     assert 0 < resumed - second < 2 * rate
     # as motion resumes: memory near rest + offset, without it near the rest bias
     err_on = np.abs(on.bias[resumed + 1] - (rest_bias + offset))
@@ -513,22 +513,22 @@ def test_motion_bias_memory_starts_the_next_motion_from_the_learnt_offset():
 
 
 def test_motion_bias_memory_needs_a_long_enough_motion():
-    """A motion shorter than motion_bias_memory_s teaches no offset: the next motion starts from rest."""
+    """A motion shorter than motion_bias.memory_s teaches no offset: the next motion starts from rest."""
     gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion()
     second = np.flatnonzero(moving)[int(40 * rate)]
-    short = estimate(gyr, acc, rate=rate, params=Params(motion_bias_memory_s=60.0))
-    off = estimate(gyr, acc, rate=rate, params=Params(motion_bias_memory_s=0.0))
+    short = estimate(gyr, acc, rate=rate, params=Params().with_values({"motion_bias.memory_s": 60.0}))
+    off = estimate(gyr, acc, rate=rate, params=Params().with_values({"motion_bias.memory_s": 0.0}))
     np.testing.assert_allclose(short.bias, off.bias, atol=1e-12)
     assert second > 0
 
 
 
 def test_motion_bias_memory_clips_an_implausible_offset():
-    """An offset beyond 3 motion_bias_std (here 2 deg/s in motion) is kept only up to that."""
+    """An offset beyond 3 motion_bias.std (here 2 deg/s in motion) is kept only up to that."""
     offset = (2.0, -2.0, 0.05)
     gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion(offset=offset)
     f = DCMIMU(Params())
-    lim = 3.0 * Params().motion_bias_std
+    lim = 3.0 * Params().motion_bias.std
     learnt = None
     for k in range(len(gyr)):
         f.update(gyr[k], acc[k], 1.0 / rate)
@@ -546,7 +546,7 @@ def test_prediction_record_includes_what_motion_resuming_adds():
 
     gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion()
     for scale_std in (0.005, 0.0):
-        p = Params(gyr_scale_std=scale_std)
+        p = Params(gyr_scale=GyrScale(std=scale_std) if scale_std > 0 else None)
         f = DCMIMU(p)
         f._cfg[K.C_RECORD] = 1.0  # record predictions, as the smoother does
         seen = shifted = 0
@@ -560,9 +560,9 @@ def test_prediction_record_includes_what_motion_resuming_adds():
                 # the record holds x- (n), then the upper triangle of P-
                 rec_b = raw[K.I_REC + K.I_B:K.I_REC + K.I_B + 3]
                 rec_var = raw[K.I_REC + n + np.array([K.tri(i, i, n) for i in range(3, 6)])]
-                # the recorded bias variance already holds motion_bias_std^2 (it is far larger
+                # the recorded bias variance already holds motion_bias.std^2 (it is far larger
                 # than what a single step's update can remove)
-                assert np.all(rec_var > p.motion_bias_std ** 2)
+                assert np.all(rec_var > p.motion_bias.std ** 2)
                 # the recorded bias is the rest bias, plus the offset once one has been learnt
                 # (not after a mere flicker of rest)
                 rest_b = raw[K.I_BSTART:K.I_BSTART + 3]
@@ -573,7 +573,7 @@ def test_prediction_record_includes_what_motion_resuming_adds():
         assert seen >= 2 and shifted >= 1
 
 
-# ---- gyroscope scale-error states (Params.gyr_scale_std > 0: x = (c, b, k), rate (1 - k)(g - b))
+# ---- gyroscope scale-error states (Params.gyr_scale: x = (c, b, k), rate (1 - k)(g - b))
 
 def _into(fn, size, *args):
     """Call a generated function that writes its result into an output array (the last argument)."""
@@ -670,7 +670,7 @@ def test_scale_jacobian_matches_finite_differences():
     Fd = np.column_stack([(f(x + eps * e) - f(x - eps * e)) / (2 * eps) for e in np.eye(9)])
     X = rng.normal(size=(9, 9))
     P0 = X @ X.T * 1e-3
-    p = Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, acc_lowpass_s=0.0, rest_gyr_thresh=0.0)
+    p = Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, lowpass=None, rest=None, motion_bias=None)
     filt = DCMIMU(p, init="params")
     filt.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=filt.get_state().raw))
     filt.update(g, np.full(3, np.nan), h)
@@ -689,8 +689,8 @@ def test_tiny_scale_prior_reproduces_the_six_state_filter():
     """With a negligible prior the scale states stay at 0 and the 9-state algebra gives the
     six-state filter's results (an independent path through the kernel)."""
     gyr, acc, dt, _ = synthetic_motion(n=4000, seed=8, bias=(0.02, -0.01, 0.03))
-    six = estimate(gyr, acc, dt=dt, params=Params(gyr_scale_std=0.0), cov=True)
-    nine = estimate(gyr, acc, dt=dt, params=Params(gyr_scale_std=1e-9), cov=True)
+    six = estimate(gyr, acc, dt=dt, params=Params(gyr_scale=None), cov=True)
+    nine = estimate(gyr, acc, dt=dt, params=Params(gyr_scale=GyrScale(std=1e-9)), cov=True)
     assert six.gyr_scale is None and np.abs(nine.gyr_scale).max() < 1e-12
     assert np.abs(nine.dcm - six.dcm).max() < 1e-9 and np.abs(nine.bias - six.bias).max() < 1e-9
     assert nine.cov.shape[1:] == (9, 9) and six.cov.shape[1:] == (6, 6)
@@ -705,7 +705,7 @@ def test_scale_errors_are_learnt_in_motion():
     g0, a, dt, cs = synthetic_motion(n=24000, seed=2, noise_gyr=0.0)
     rng = np.random.default_rng(2)
     gyr = g0 * (1.0 + scale) + np.array([0.01, -0.02, 0.015]) + 0.002 * rng.standard_normal(g0.shape)
-    p = Params(gyr_scale_std=0.02)
+    p = Params(gyr_scale=GyrScale(std=0.02))
     f = DCMIMU(p)
     err = np.empty(len(dt))
     for i in range(len(dt)):
@@ -716,7 +716,7 @@ def test_scale_errors_are_learnt_in_motion():
             assert np.linalg.eigvalsh(P9).min() > -1e-15
     k = f.gyr_scale
     assert np.all(np.abs(k - scale) < 0.3 * np.abs(scale)), k
-    six = estimate(gyr, a, dt=dt, params=Params(gyr_scale_std=0.0))
+    six = estimate(gyr, a, dt=dt, params=Params(gyr_scale=None))
     e6 = np.arccos(np.minimum(1.0, np.abs(np.sum(six.dcm * cs, axis=1))))
     late = slice(len(dt) // 2, None)
     assert np.sqrt(np.mean(err[late] ** 2)) < 0.5 * np.sqrt(np.mean(e6[late] ** 2))
@@ -724,15 +724,15 @@ def test_scale_errors_are_learnt_in_motion():
     assert np.array_equal(batch.gyr_scale, k)  # streaming = batch
 
 
-# ---- the accelerometer variance that falls with the rate (r_acc2_still, r_still_rate)
+# ---- the accelerometer variance that falls with the rate (Params.slow_turn)
 
 def _tilt_decay(params: Params, rate_rad_s: float, n: int = 100) -> float:
     """Tilt error (rad) left after n steps at 100 Hz of a steady turn about the vertical,
     started 5 degrees off (and its variance (5 deg)^2), rest detection off (the accelerometer
     sees gravity alone)."""
     tilt = math.radians(5.0)
-    p = params.replace(x0=(math.sin(tilt), 0.0, math.cos(tilt), 0.0, 0.0, 0.0), rest_gyr_thresh=0.0,
-                       p_dcm2_init=tilt ** 2)
+    p = params.replace(x0=(math.sin(tilt), 0.0, math.cos(tilt), 0.0, 0.0, 0.0), rest=None,
+                       motion_bias=None, p_dcm2_init=tilt ** 2)
     gyr = np.tile([0.0, 0.0, rate_rad_s], (n, 1))
     acc = np.tile([0.0, 0.0, p.g0], (n, 1))
     r = estimate(gyr, acc, rate=100.0, params=p, init="params")
@@ -741,25 +741,25 @@ def _tilt_decay(params: Params, rate_rad_s: float, n: int = 100) -> float:
 
 @pytest.mark.parametrize("scale_std", [0.005, 0.0])
 def test_still_variance_slows_corrections_only_when_turning_slowly(scale_std):
-    known = Params(gyr_scale_std=scale_std, p_bias2_init=math.radians(0.05) ** 2, q_bias2=0.0)
-    flat = known.replace(r_acc2_still=0.0)
+    known = Params(gyr_scale=GyrScale(std=scale_std) if scale_std > 0 else None, p_bias2_init=math.radians(0.05) ** 2, q_bias2=0.0)
+    flat = known.replace(slow_turn=None)
     # turning slowly: the extra variance (0.25 on top of 0.06) slows the correction down
     assert _tilt_decay(known, 0.05) > 2.0 * _tilt_decay(flat, 0.05)
-    # turning at 20 rad/s (13 x r_still_rate) it has fallen to 1/180: the same correction
+    # turning at 20 rad/s (13 x slow_turn.rate) it has fallen to 1/180: the same correction
     fast, fast_flat = _tilt_decay(known, 20.0), _tilt_decay(flat, 20.0)
     assert abs(fast - fast_flat) < 0.05 * fast_flat
 
 
 def test_still_variance_fades_while_the_bias_is_unknown():
     """With the bias uncertain by 20 deg/s (cold start) the extra variance is faded out: the
-    correction is as fast as without it; not faded (r_still_bias_std = 0) it is slower."""
-    cold = Params(p_bias2_init=math.radians(20.0) ** 2, bias_hold=0.0)
-    flat = _tilt_decay(cold.replace(r_acc2_still=0.0), 0.05, n=400)
+    correction is as fast as without it; not faded (slow_turn.bias_std = 0) it is slower."""
+    cold = Params(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None)
+    flat = _tilt_decay(cold.replace(slow_turn=None), 0.05, n=400)
     assert abs(_tilt_decay(cold, 0.05, n=400) - flat) < 0.05 * flat
-    assert _tilt_decay(cold.replace(r_still_bias_std=0.0), 0.05, n=400) > 2.0 * flat
+    assert _tilt_decay(cold.with_values({"slow_turn.bias_std": 0.0}), 0.05, n=400) > 2.0 * flat
 
 
-@pytest.mark.parametrize("params", [Params(), Params.paper(), Params(gyr_scale_std=0.0)])
+@pytest.mark.parametrize("params", [Params(), Params.paper(), Params(gyr_scale=None)])
 def test_a_recording_in_parts_equals_it_in_one_call(params):
     """estimate(..., state=res.state) goes on exactly where the previous part stopped: the
     parts together are bit for bit the whole (with timestamps, the first period of a part comes
@@ -795,20 +795,36 @@ def test_params_files_round_trip_and_old_layouts_load(tmp_path):
     (older files) still load; a newer version or another kind of file is refused."""
     import json
 
-    p = Params(q_dcm2=2e-5, bias_hold=0.5)
+    p = Params(q_dcm2=2e-5, bias_hold=BiasHold(fraction=0.5))
     f = tmp_path / "p.json"
     p.save(f, fitted=["q_dcm2"])
     doc = json.loads(f.read_text())
-    assert doc["format"] == "dcmimu-params" and doc["version"] == 1 and doc["fitted"] == ["q_dcm2"]
+    assert doc["format"] == "dcmimu-params" and doc["version"] == 2 and doc["fitted"] == ["q_dcm2"]
     assert Params.load(f) == p
+    assert doc["params"]["bias_hold"]["fraction"] == 0.5 and Params.from_dict(Params.paper().to_dict()) == Params.paper()
+    # a version-1 file (flat fields, written by dcmimu before the option groups)
+    v1 = pathlib.Path(__file__).parent / "data" / "params_v1.json"
+    assert Params.load(v1) == Params().with_values({"bias_hold.fraction": 0.5, "bias_hold.follow_s": 5.0})
     old = tmp_path / "old.json"
+    old.write_text(json.dumps({"acc_lowpass_s": 0.0, "rest_gyr_thresh": 0.0, "gyr_scale_std": 0.0, "rest_gate": 3.0}))
+    assert Params.load(old) == Params(lowpass=None, rest=None, motion_bias=None, gyr_scale=None)
+    old.write_text(json.dumps({"rest_gate": 3.0, "bias_hold": 0.0}))
+    assert Params.load(old) == Params(rest=Params().rest.replace(gate=3.0), bias_hold=None)
+    with pytest.raises(InputError, match="now rest.gate"):  # the flat name says where it went
+        Params().replace(rest_gate=3.0)
+    on = Params.paper().with_values({"lowpass.tau_s": 1.0})  # a group that is off is switched on
+    assert on.lowpass == Params().lowpass.replace(tau_s=1.0) and on.rest is None
+    with pytest.raises(InputError, match="off"):
+        Params.paper().value("rest.gate")
     old.write_text(json.dumps({"q_dcm2": 2e-5}))
     assert Params.load(old) == Params(q_dcm2=2e-5)
     old.write_text(json.dumps({"params": {"r_acc2": 0.1}, "trials": []}))
     assert Params.load(old) == Params(r_acc2=0.1)
     for text, msg in (('{"format": "dcmimu-params", "version": 9, "params": {}}', "newer"),
                       ('{"format": "dcmimu-calibration"}', "not dcmimu parameters"),
-                      ('{"warp": 1}', "unknown parameter"), ("[1, 2]", "object"), ("{", "not valid JSON")):
+                      ('{"warp": 1}', "unknown parameter"), ("[1, 2]", "object"), ("{", "not valid JSON"),
+                      ('{"rest": {"gait": 1}}', "unknown field"), ('{"rest": 3}', "object of its fields"),
+                      ('{"rest": null}', "motion_bias needs rest")):
         old.write_text(text)
         with pytest.raises(InputError, match=msg):
             Params.load(old)
@@ -830,7 +846,7 @@ def test_rest_gate_bias_max_keeps_a_cold_start_from_taking_a_turn_for_a_bias():
     gyr, acc, rate = _steady_turn(30.0)
     wide = Params(p_bias2_init=np.radians(20.0) ** 2)
     capped = estimate(gyr, acc, rate=rate, params=wide)
-    uncapped = estimate(gyr, acc, rate=rate, params=wide.replace(rest_gate_bias_max=0.0))
+    uncapped = estimate(gyr, acc, rate=rate, params=wide.with_values({"rest.gate_bias_max": 0.0}))
     assert np.degrees(abs(capped.bias[-1, 2])) < 3.0
     assert np.degrees(abs(uncapped.bias[-1, 2])) > 25.0
 
@@ -840,27 +856,27 @@ def test_rest_rate_tol_is_the_rate_the_gate_forgives_once_the_bias_is_known():
     the 0.5 deg/s tolerance (gate 4 x 0.5 = 2 deg/s), but taken for a bias with 2 deg/s."""
     gyr, acc, rate = _steady_turn(3.0, n=6000, before_s=20.0)
     tight = estimate(gyr, acc, rate=rate)
-    loose = estimate(gyr, acc, rate=rate, params=Params(rest_rate_tol=np.radians(2.0)))
+    loose = estimate(gyr, acc, rate=rate, params=Params().with_values({"rest.rate_tol": np.radians(2.0)}))
     assert np.degrees(abs(tight.bias[-1, 2])) < 0.5
     assert np.degrees(abs(loose.bias[-1, 2])) > 2.5
 
 
 def test_q_gyr_scale2_lets_the_scale_errors_wander():
     """Still, nothing informs the scale errors: their variance stays at the prior without a
-    random walk and grows by q_gyr_scale2 per second with one."""
+    random walk and grows by gyr_scale.q2 per second with one."""
     gyr, acc, rate = _steady_turn(0.0, n=3000)
     fixed = estimate(gyr, acc, rate=rate, cov=True)
-    walk = estimate(gyr, acc, rate=rate, cov=True, params=Params(q_gyr_scale2=1e-6))
-    v0 = Params().gyr_scale_std ** 2
+    walk = estimate(gyr, acc, rate=rate, cov=True, params=Params().with_values({"gyr_scale.q2": 1e-6}))
+    v0 = Params().gyr_scale.std ** 2
     assert np.allclose(np.diagonal(fixed.cov[-1])[6:], v0, rtol=1e-6)
     grown = np.diagonal(walk.cov[-1])[6:] - v0
     assert np.allclose(grown, 1e-6 * 30.0, rtol=0.05)
 
 
 def test_every_field_states_its_paper_value():
-    """Params.paper() is built from PAPER, which names every field: an option added without
-    saying what the published filter does with it fails here (and the golden test then checks
-    that paper() is still the published filter)."""
+    """Params.paper() is built from PAPER, which names every field: a plain field added without
+    saying what the published filter does with it fails here; every option group is off
+    (and the golden test then checks that paper() is still the published filter)."""
     import dataclasses
 
     from dcmimu import params as P
@@ -868,4 +884,6 @@ def test_every_field_states_its_paper_value():
     assert set(P.PAPER) == {f.name for f in dataclasses.fields(Params)}
     p = Params.paper()
     for k, v in P.PAPER.items():
-        assert getattr(p, k) == (getattr(Params(), k) if v is P.INACTIVE else v), k
+        assert getattr(p, k) == v, k
+    assert all(getattr(p, name) is None for name in P.GROUPS)
+    assert all(getattr(Params(), name) is not None for name in P.GROUPS)

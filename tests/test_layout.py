@@ -1,11 +1,11 @@
 """The kernel layouts (src/dcmimu/_kernels/layout.py): declared once, packed once, documented."""
 
-import dataclasses
 import pathlib
 
 import numpy as np
 
 from dcmimu import Params
+from dcmimu import params as P
 from dcmimu._kernels import dcm as K
 from dcmimu._kernels import layout as L
 from dcmimu.filter import _config
@@ -30,39 +30,49 @@ def test_slots_are_contiguous_and_distinct():
 
 
 def test_every_configuration_slot_is_written_exactly_once():
-    """Every Params field that configures the kernel fills exactly one slot; the internal
-    slots are the only ones left to the callers; each slot follows its own field."""
-    fields = {f.name for f in dataclasses.fields(Params)} - INITIAL_STATE_FIELDS
+    """Every Params setting (a plain field or a group's field) that configures the kernel fills
+    exactly one slot; the internal slots are the only ones left to the callers; each slot
+    follows its own setting."""
+    settings = set(P.paths()) - INITIAL_STATE_FIELDS
     used = [row[1] for row in L.CONFIG if row[1] is not None]
-    assert sorted(used) == sorted(fields), "a Params field without a slot, or one packed twice"
+    assert sorted(used) == sorted(settings), "a Params setting without a slot, or one packed twice"
     internal = [row[0] for row in L.CONFIG if row[1] is None]
     assert internal == ["INIT_ACCEL", "RECORD"]
-    base = np.array(L.pack(Params()))
-    for k, (slot, field, how, _doc) in enumerate(L.CONFIG):
-        if field is None:
+    base = np.array(L.pack(Params().flat()))
+    for k, (slot, path, how, _doc) in enumerate(L.CONFIG):
+        if path is None:
             continue
-        v = getattr(Params(), field)
+        v = Params().value(path)
         if isinstance(v, bool):
-            changed = Params().replace(**{field: not v})
+            changed = Params().with_values({path: not v})
         elif isinstance(v, str):
-            other = {"yaw_method": "published", "prediction": "first_order"}[field]
-            changed = Params().replace(**{field: other})
-        elif field == "bias_hold":  # a fraction in [0, 1]
-            changed = Params().replace(**{field: 0.5 * v})
+            other = {"yaw_method": "published", "prediction": "first_order"}[path]
+            changed = Params().with_values({path: other})
+        elif path == "bias_hold.fraction":  # a fraction in [0, 1]
+            changed = Params().with_values({path: 0.5 * v})
         else:
-            changed = Params().replace(**{field: v * 1.5 + 0.1})
-        diff = np.flatnonzero(np.array(L.pack(changed)) != base)
-        assert list(diff) == [k], f"changing Params.{field} must change slot {slot} alone, changed {diff}"
+            changed = Params().with_values({path: v * 1.5 + 0.1})
+        diff = np.flatnonzero(np.array(L.pack(changed.flat())) != base)
+        assert list(diff) == [k], f"changing Params {path} must change slot {slot} alone, changed {diff}"
     _, cfg = _config(Params(), "accel")
     assert cfg[K.C_INIT_ACCEL] == 1.0 and cfg[K.C_RECORD] == 0.0
     _, cfg = _config(Params(), "params")
     assert cfg[K.C_INIT_ACCEL] == 0.0
 
 
+def test_a_group_that_is_off_packs_its_off_values():
+    """None = off: the kernel sees the switch values of <Group>.OFF, whatever else."""
+    for name, cls in P.GROUPS.items():
+        cfg = Params().replace(**{name: None, **({"motion_bias": None} if name == "rest" else {})}).to_array()
+        for field, v in cls.OFF.items():
+            slot = next(k for k, row in enumerate(L.CONFIG) if row[1] == f"{name}.{field}")
+            assert cfg[slot] == float(v), (name, field)
+
+
 def test_packing_units():
     p = Params()
     cfg = p.to_array()
-    assert cfg[K.C_MOTION_BIAS_VAR] == p.motion_bias_std ** 2 and cfg[K.C_SCALE_P0] == p.gyr_scale_std ** 2
+    assert cfg[K.C_MOTION_BIAS_VAR] == p.motion_bias.std ** 2 and cfg[K.C_SCALE_P0] == p.gyr_scale.std ** 2
     assert cfg[K.C_YAW_ROW] == 1.0 and Params.paper().to_array()[K.C_YAW_ROW] == 0.0
     assert cfg[K.C_EXACT] == 1.0 and Params.paper().to_array()[K.C_EXACT] == 0.0
 

@@ -84,7 +84,7 @@ def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bo
     axis runs to 7-18 deg/s: the bias that stops the turn)."""
     sim = platform_recording(platform, rate, "industrial", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
-    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=0.0))
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=None))
     e_on, e_off = _bias_error_after(on, sim, 10.0), _bias_error_after(off, sim, 10.0)
     assert e_on < bound and e_off > 3.0 * e_on
 

@@ -25,7 +25,7 @@ def test_same_parameters_from_100_hz_to_1_khz(rate):
 def _bias_std_bound(params: Params) -> float:
     """The prior bias std, plus what its random walk may add before the data inform the bias:
     the accelerometer does not teach it while it does not follow gravity (bias_hold), and at
-    rest the zero-rate update starts after rest_min_s."""
+    rest the zero-rate update starts after rest.min_s."""
     return float(np.sqrt(params.p_bias2_init + params.q_bias2 * 10.0) * (1 + 1e-6))
 
 
@@ -67,11 +67,11 @@ def test_two_hours_at_rest_keep_P_bounded():
         P = f.cov
         assert np.array_equal(P, P.T) and np.linalg.eigvalsh(P).min() > -1e-15
         assert np.allclose(f.bias, res.bias[-1], rtol=0, atol=1e-15)
-        if params.gyr_scale_std > 0:  # at rest the scale errors are unobservable: they stay put
+        if params.gyr_scale is not None:  # at rest the scale errors are unobservable: they stay put
             P9 = f.cov
             assert P9.shape == (9, 9)
             assert np.linalg.eigvalsh(P9).min() > -1e-15
-            assert np.all(np.sqrt(np.diag(P9)[6:]) <= params.gyr_scale_std * (1 + 1e-9))
+            assert np.all(np.sqrt(np.diag(P9)[6:]) <= params.gyr_scale.std * (1 + 1e-9))
             assert np.abs(f.gyr_scale).max() < 1e-3
     # with rest detection the default learns the bias on all three axes
     res = estimate(gyr, acc, rate=100.0)
@@ -90,6 +90,6 @@ def test_a_slow_steady_turn_is_not_taken_for_a_gyro_bias():
     acc = np.tile([0.0, 0.0, 9.8189], (len(w), 1))
     yaw_true = np.radians(3.0) * n_turn / rate
     with_gate = estimate(w, acc, rate=rate)
-    no_gate = estimate(w, acc, rate=rate, params=Params(rest_gate=0.0))
+    no_gate = estimate(w, acc, rate=rate, params=Params().with_values({"rest.gate": 0.0}))
     assert abs(np.unwrap(with_gate.yaw)[-1] - yaw_true) < np.radians(1.0)
     assert abs(np.unwrap(no_gate.yaw)[-1] - yaw_true) > np.radians(20.0)

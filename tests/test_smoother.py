@@ -27,13 +27,13 @@ def test_smoother_beats_filter_on_simulated_motion(sim):
     assert np.all(s.bias_std[0] < 0.5 * f.bias_std[0])
 
 
-@pytest.mark.parametrize("params", [Params(), Params(gyr_scale_std=0.0)], ids=["9 states", "6 states"])
+@pytest.mark.parametrize("params", [Params(), Params(gyr_scale=None)], ids=["9 states", "6 states"])
 def test_backward_pass_matches_plain_numpy_rts(sim, params):
     n = 1500
     params, cfg = _config(params, "accel")
     cfg[K.C_RECORD] = 1.0
     N, T, nf = _sm.record_shapes(cfg)
-    assert N == (9 if params.gyr_scale_std > 0 else 6)
+    assert N == (9 if params.gyr_scale is not None else 6)
     g, a, h = prepare_inputs(sim.gyr[:n], sim.acc[:n], t=sim.t[:n])
     st = _initial_state(params)
     xm, Pm, Fr, xp, Pp = (np.empty((n, N)), np.empty((n, T)), np.empty((n, nf)), np.empty((n, N)), np.empty((n, T)))

@@ -112,11 +112,11 @@ def cases() -> dict:
 
     return {
         "default": (Params(), False),
-        "default6": (Params().replace(gyr_scale_std=0.0), False),
+        "default6": (Params().replace(gyr_scale=None), False),
         "paper": (Params.paper(), False),
         "cpp": (Params.cpp(), False),
         "smooth": (Params(), True),
-        "smooth6": (Params().replace(gyr_scale_std=0.0), True),
+        "smooth6": (Params().replace(gyr_scale=None), True),
     }
 
 

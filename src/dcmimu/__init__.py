@@ -9,7 +9,7 @@
 from dcmimu.errors import DcmimuWarning, InputError, TimingWarning, UnitsWarning
 from dcmimu.filter import DCMIMU, FilterState, Result, estimate
 from dcmimu.heading import HeadingParams
-from dcmimu.params import Params
+from dcmimu.params import BiasHold, GyrScale, LowPass, MotionBias, Params, Rest, SlowTurn
 
 __version__ = "0.1.0"
 
@@ -25,5 +25,6 @@ def __getattr__(name: str):
         return importlib.import_module(f"dcmimu.{name}")
     raise AttributeError(f"module 'dcmimu' has no attribute {name!r}")
 
-__all__ = ["DCMIMU", "DcmimuWarning", "FilterState", "HeadingParams", "InputError", "Params", "Result",
-           "TimingWarning", "UnitsWarning", "estimate", "__version__"]
+__all__ = ["BiasHold", "DCMIMU", "DcmimuWarning", "FilterState", "GyrScale", "HeadingParams", "InputError",
+           "LowPass", "MotionBias", "Params", "Rest", "Result", "SlowTurn", "TimingWarning", "UnitsWarning",
+           "estimate", "__version__"]

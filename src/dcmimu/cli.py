@@ -901,8 +901,8 @@ Objective: mean inclination RMSE + heading weight x mean heading RMSE (deg).
 
 @main.command(epilog=EXAMPLES_TUNE)
 @click.argument("directory", type=click.Path(file_okay=False))
-@click.option("--fit", "fit_names", default=",".join(("q_dcm2", "q_bias2", "r_acc2", "acc_lowpass_s", "rest_bias_r2")),
-              show_default=True, help="Comma-separated Params fields to fit (positive numbers).")
+@click.option("--fit", "fit_names", default=",".join(("q_dcm2", "q_bias2", "r_acc2", "lowpass.tau_s", "rest.bias_r2")),
+              show_default=True, help="Comma-separated Params fields to fit (positive numbers; a group's field as group.field).")
 @click.option("--folds", type=int, default=3, show_default=True, help="Cross-validation folds (0 = none).")
 @click.option("--heading-weight", type=float, default=0.02, show_default=True)
 @click.option("--max-evals", type=int, default=150, show_default=True, help="Filter runs over the trials per fit.")
@@ -939,9 +939,9 @@ def tune(directory, fit_names, folds, heading_weight, max_evals, start, trials, 
             if client is not None:
                 client.close()
         click.echo(f"{len(tr)} trials; fitted: {', '.join(names)}")
-        click.echo(f"{'parameter':<16}{'start':>14}{'fitted':>14}")
+        click.echo(f"{'parameter':<18}{'start':>14}{'fitted':>14}")
         for n in names:
-            click.echo(f"{n:<16}{getattr(p0, n):>14.4g}{getattr(res.params, n):>14.4g}")
+            click.echo(f"{n:<18}{p0.value(n):>14.4g}{res.params.value(n):>14.4g}")
         click.echo(f"in-sample mean RMSE: inclination {res.start_inclination:.3f} -> {res.inclination:.3f} deg, "
                    f"heading {res.start_heading:.2f} -> {res.heading:.2f} deg")
         for f in res.folds:

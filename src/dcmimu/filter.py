@@ -68,7 +68,7 @@ class Result:
         The parameters of the run.
     gyr_scale : (3,) ndarray or None
         Estimated scale-factor error k of each gyroscope axis at the end of the run (the
-        rate is taken as (1 − k)·(g − b)); None when ``params.gyr_scale_std`` is 0.
+        rate is taken as (1 − k)·(g − b)); None when ``params.gyr_scale`` is None.
     state : FilterState or None
         The filter after the last sample: pass it as ``estimate(..., state=res.state)`` to go
         on with the next part of a recording exactly as if it were one (None from the
@@ -180,8 +180,8 @@ def _initial_state(params: Params) -> np.ndarray:
     st = np.zeros(_k.ST_LEN)
     x0 = np.asarray(params.x0, dtype=np.float64)
     _k.init_state(st, x0[:3].copy(), x0[3:].copy(), params.p_dcm2_init, params.p_bias2_init)
-    if params.gyr_scale_std > 0.0:  # the 9-state covariance from the start (valid before any step)
-        _k.init_cov9(st, params.gyr_scale_std ** 2)
+    if params.gyr_scale is not None:  # the 9-state covariance from the start (valid before any step)
+        _k.init_cov9(st, params.gyr_scale.std ** 2)
     return st
 
 
@@ -550,9 +550,9 @@ def _raw_from_state(state: FilterState, cfg: np.ndarray) -> np.ndarray:
         raise InputError(f"state.x must have 6 or 9 entries and state.P be square to match; "
                          f"got shapes {x.shape} and {P.shape}")
     if n == 9 and cfg[_k.C_SCALE_P0] <= 0.0:
-        raise InputError("a 9-state state (with scale errors) needs Params.gyr_scale_std > 0")
+        raise InputError("a 9-state state (with scale errors) needs Params.gyr_scale (not None)")
     if n == 6 and cfg[_k.C_SCALE_P0] > 0.0 and raw[_k.I_NSTEP] > 0:
-        raise InputError("a 6-state state cannot continue a filter with scale-error states (Params.gyr_scale_std > 0)")
+        raise InputError("a 6-state state cannot continue a filter with scale-error states (Params.gyr_scale)")
     if not (np.isfinite(x).all() and np.isfinite(P).all()):
         raise InputError("state.x and state.P must be finite")
     raw[_k.I_C:_k.I_C + n] = x
@@ -701,7 +701,7 @@ class DCMIMU:
     @property
     def gyr_scale(self) -> Optional[np.ndarray]:
         """Scale-factor error estimate k per gyroscope axis (rate = (1 − k)·(g − b)); None
-        when ``gyr_scale_std`` is 0."""
+        when ``gyr_scale`` is None."""
         return _scale_of(self._st, self._cfg)
 
     @property

@@ -89,7 +89,8 @@ STATE = (
 #: bool, or 1/0 for "equals this literal".
 VALUE, SQUARE, FLAG = "value", "square", "flag"
 
-# ---- the configuration vector: (slot, Params field or None for internal, how, meaning)
+# ---- the configuration vector: (slot, Params path or None for internal, how, meaning); a path is a
+# plain field ("g0") or a field of an option group ("rest.gate"), see Params.flat
 CONFIG = (
     ("G0", "g0", VALUE, "gravity, m/s^2"),
     ("Q_DCM2", "q_dcm2", VALUE, "DCM process noise"),
@@ -102,33 +103,33 @@ CONFIG = (
     ("YAW_ROW", "yaw_method", "row", "1 = turn the first row of R (\"row\"), 0 = published yaw"),
     ("EXACT", "prediction", "exact", "1 = exact rotation in the prediction, 0 = first order (paper)"),
     ("DENSITY", "rate_independent", FLAG, "1 = Q = h q, R = r / h; 0 = Q = h^2 q, R per sample (paper)"),
-    ("ACC_LP_S", "acc_lowpass_s", VALUE, "time constant of the carried accelerometer low-pass, s; 0 = off"),
-    ("COUPLING", "lowpass_bias_coupling", FLAG, "1 = the low-pass coupled to the bias (S, H = [I, -S/g0])"),
+    ("ACC_LP_S", "lowpass.tau_s", VALUE, "time constant of the carried accelerometer low-pass, s; 0 = off"),
+    ("COUPLING", "lowpass.bias_coupling", FLAG, "1 = the low-pass coupled to the bias (S, H = [I, -S/g0])"),
     ("P_DCM2_ACCEL", "p_dcm2_accel_init", VALUE, "variance of c once taken from the accelerometer; 0 = keep"),
     ("Q_SCALE2", "q_scale2", VALUE, "rate-proportional DCM noise: Q_cc += q_scale2 |w|^2 (h or h^2)"),
-    ("REST_GYR", "rest_gyr_thresh", VALUE, "rest detection: gyroscope deviation threshold, rad/s; 0 = off"),
-    ("REST_ACC", "rest_acc_thresh", VALUE, "rest detection: accelerometer deviation threshold, m/s^2"),
-    ("REST_MIN_S", "rest_min_s", VALUE, "rest detection: time still before rest, s"),
-    ("REST_BIAS_R2", "rest_bias_r2", VALUE, "zero-rate measurement variance, (rad/s)^2 (times s)"),
-    ("REST_LP_S", "rest_lowpass_s", VALUE, "rest detection low-pass time constant, s"),
-    ("REST_GATE", "rest_gate", VALUE, "gate on |glp - b| in bias standard deviations; 0 = off"),
-    ("REST_RATE_TOL", "rest_rate_tol", VALUE, "rate tolerated in the gate on top of the bias std, rad/s"),
-    ("REST_GATE_BIAS_MAX", "rest_gate_bias_max", VALUE, "cap on the bias std in the gate, rad/s; 0 = none"),
-    ("REST_ACC_DRIFT", "rest_acc_drift", VALUE, "largest drift of ALP over a still period, m/s^2; 0 = off"),
-    ("REST_ACC_R2", "rest_acc_r2", VALUE, "accelerometer variance at rest (raw sample); 0 = as in motion"),
-    ("MOTION_BIAS_VAR", "motion_bias_std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
-    ("MEMORY_S", "motion_bias_memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
-    ("SCALE_P0", "gyr_scale_std", SQUARE, "prior variance of the scale errors; 0 = the 6-state filter"),
-    ("Q_SCALE_K", "q_gyr_scale2", VALUE, "random walk of the scale errors"),
-    ("R_STILL", "r_acc2_still", VALUE, "extra accelerometer variance while turning slowly; 0 = off"),
-    ("R_STILL_RATE", "r_still_rate", VALUE, "rate at which that extra variance has halved, rad/s"),
-    ("R_STILL_BIAS_STD", "r_still_bias_std", VALUE, "bias std at which it has halved again, rad/s; 0 = no fade"),
-    ("HOLD", "bias_hold", VALUE, "fraction of the bias/scale correction taken back while the accelerometer "
+    ("REST_GYR", "rest.gyr_thresh", VALUE, "rest detection: gyroscope deviation threshold, rad/s; 0 = off"),
+    ("REST_ACC", "rest.acc_thresh", VALUE, "rest detection: accelerometer deviation threshold, m/s^2"),
+    ("REST_MIN_S", "rest.min_s", VALUE, "rest detection: time still before rest, s"),
+    ("REST_BIAS_R2", "rest.bias_r2", VALUE, "zero-rate measurement variance, (rad/s)^2 (times s)"),
+    ("REST_LP_S", "rest.lowpass_s", VALUE, "rest detection low-pass time constant, s"),
+    ("REST_GATE", "rest.gate", VALUE, "gate on |glp - b| in bias standard deviations; 0 = off"),
+    ("REST_RATE_TOL", "rest.rate_tol", VALUE, "rate tolerated in the gate on top of the bias std, rad/s"),
+    ("REST_GATE_BIAS_MAX", "rest.gate_bias_max", VALUE, "cap on the bias std in the gate, rad/s; 0 = none"),
+    ("REST_ACC_DRIFT", "rest.acc_drift", VALUE, "largest drift of ALP over a still period, m/s^2; 0 = off"),
+    ("REST_ACC_R2", "rest.acc_r2", VALUE, "accelerometer variance at rest (raw sample); 0 = as in motion"),
+    ("MOTION_BIAS_VAR", "motion_bias.std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
+    ("MEMORY_S", "motion_bias.memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
+    ("SCALE_P0", "gyr_scale.std", SQUARE, "prior variance of the scale errors; 0 = the 6-state filter"),
+    ("Q_SCALE_K", "gyr_scale.q2", VALUE, "random walk of the scale errors"),
+    ("R_STILL", "slow_turn.r_acc2", VALUE, "extra accelerometer variance while turning slowly; 0 = off"),
+    ("R_STILL_RATE", "slow_turn.rate", VALUE, "rate at which that extra variance has halved, rad/s"),
+    ("R_STILL_BIAS_STD", "slow_turn.bias_std", VALUE, "bias std at which it has halved again, rad/s; 0 = no fade"),
+    ("HOLD", "bias_hold.fraction", VALUE, "fraction of the bias/scale correction taken back while the accelerometer "
                                  "does not follow gravity; 0 = off"),
-    ("HOLD_TILT_RATE", "hold_tilt_rate", VALUE, "rate of the accelerometer direction at which it counts as "
+    ("HOLD_TILT_RATE", "bias_hold.tilt_rate", VALUE, "rate of the accelerometer direction at which it counts as "
                                                 "following gravity by half, rad/s"),
-    ("HOLD_BIAS_STD", "hold_bias_std", VALUE, "bias std at which the hold has faded by half, rad/s; 0 = no fade"),
-    ("FOLLOW_S", "follow_s", VALUE, "time constant of the statistics N and D, s"),
+    ("HOLD_BIAS_STD", "bias_hold.bias_std", VALUE, "bias std at which the hold has faded by half, rad/s; 0 = no fade"),
+    ("FOLLOW_S", "bias_hold.follow_s", VALUE, "time constant of the statistics N and D, s"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
 )
@@ -162,13 +163,14 @@ def tri(i: int, j: int, n: int) -> int:
     return i * n - i * (i - 1) // 2 + (j - i)
 
 
-def pack(params) -> list[float]:
-    """The configuration vector of ``params`` (internal slots 0), as a list of CFG_LEN floats."""
+def pack(values: dict) -> list[float]:
+    """The configuration vector (internal slots 0), as a list of CFG_LEN floats, from the
+    settings by path (``Params.flat()``)."""
     cfg = [0.0] * CFG_LEN
     for k, (slot, field, how, _doc) in enumerate(CONFIG):
         if field is None:
             continue
-        v = getattr(params, field)
+        v = values[field]
         if how == VALUE:
             cfg[k] = float(v)
         elif how == SQUARE:
@@ -178,7 +180,7 @@ def pack(params) -> list[float]:
         else:
             cfg[k] = 1.0 if v == how else 0.0
         if not math.isfinite(cfg[k]):
-            raise ValueError(f"configuration slot {slot} from Params.{field} is not finite")
+            raise ValueError(f"configuration slot {slot} from Params {field} is not finite")
     return cfg
 
 

@@ -24,7 +24,7 @@ from dcmimu.filter import estimate
 from dcmimu.params import Params
 
 #: Parameters fitted by default: positive reals, searched in log space.
-DEFAULT_FIT = ("q_dcm2", "q_bias2", "r_acc2", "acc_lowpass_s", "rest_bias_r2")
+DEFAULT_FIT = ("q_dcm2", "q_bias2", "r_acc2", "lowpass.tau_s", "rest.bias_r2")
 
 
 @dataclass(frozen=True)
@@ -132,9 +132,10 @@ def evaluate(params: Params, trials: Sequence[Trial]) -> tuple[float, float]:
 
 def _check_names(start: Params, names: Sequence[str]) -> None:
     for n in names:
-        if not hasattr(start, n):
-            raise InputError(f"cannot fit {n!r}: not a field of Params")
-        v = getattr(start, n)
+        try:
+            v = start.value(n)
+        except InputError as exc:
+            raise InputError(f"cannot fit {n!r}: {exc}") from None
         if isinstance(v, bool) or not isinstance(v, (int, float)) or v <= 0:
             raise InputError(f"cannot fit {n!r}: only positive numeric fields can be fitted (it is {v!r})")
 
@@ -148,14 +149,14 @@ def fit(trials: Sequence[Trial], start: Params, names: Sequence[str] = DEFAULT_F
     from scipy.optimize import minimize
 
     _check_names(start, names)
-    x0 = np.log([float(getattr(start, n)) for n in names])
+    x0 = np.log([float(start.value(n)) for n in names])
     if n_random > 0:
         rng = np.random.default_rng(seed)
         cands = [x0] + [x0 + rng.uniform(-np.log(4), np.log(4), x0.size) for _ in range(n_random)]
         ps = []
         for x in cands:
             try:
-                ps.append(start.replace(**{n: float(v) for n, v in zip(names, np.exp(x))}))
+                ps.append(start.with_values({n: float(v) for n, v in zip(names, np.exp(x))}))
             except ValueError:
                 ps.append(start)
         E = evaluate_many(ps, trials, client=client).mean(axis=1)
@@ -163,7 +164,7 @@ def fit(trials: Sequence[Trial], start: Params, names: Sequence[str] = DEFAULT_F
 
     def objective(x: np.ndarray) -> float:
         try:
-            p = start.replace(**{n: float(v) for n, v in zip(names, np.exp(x))})
+            p = start.with_values({n: float(v) for n, v in zip(names, np.exp(x))})
         except ValueError:
             return math.inf
         inc, hd = evaluate(p, trials)
@@ -174,7 +175,7 @@ def fit(trials: Sequence[Trial], start: Params, names: Sequence[str] = DEFAULT_F
 
     r = minimize(objective, x0, method="Nelder-Mead",
                  options=dict(maxfev=max_evals, xatol=0.02, fatol=1e-4, initial_simplex=_simplex(x0)))
-    return start.replace(**{n: float(v) for n, v in zip(names, np.exp(r.x))})
+    return start.with_values({n: float(v) for n, v in zip(names, np.exp(r.x))})
 
 
 def _simplex(x0: np.ndarray) -> np.ndarray:

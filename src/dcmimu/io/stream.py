@@ -191,5 +191,5 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
     med = float(np.median(dts))
     return dict(samples=n, duration_s=t_last - t_first, rate_hz=1.0 / med, jitter=std / med,
                 gyr_skipped=counts["skipped"], acc_missing=counts["predict_only"], restarted=counts["restarted"],
-                gyr_scale=None if state is None or params.gyr_scale_std == 0 else state.x[6:9].copy(),
+                gyr_scale=None if state is None or params.gyr_scale is None else state.x[6:9].copy(),
                 warnings=said, **(mag_counts or {}))
