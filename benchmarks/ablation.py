@@ -62,6 +62,7 @@ def main() -> None:
         ("  no motion-bias memory across rests", D.with_values({"motion_bias.memory_s": 0.0}), 1),
         ("  constant R 0.125 (before; slow_turn=None)", D.replace(slow_turn=None, r_acc2=0.125), 1),
         ("  constant R 0.06 (slow_turn=None)", D.replace(slow_turn=None), 1),
+        ("  no sustained-acceleration variance (sustained=None)", D.replace(sustained=None), 1),
         ("  still-R not faded by bias uncertainty", D.with_values({"slow_turn.bias_std": 0.0}), 1),
         ("  no accelerometer low-pass (lowpass=None)", D.replace(lowpass=None), 1),
         ("  no rest detection (rest=None)", D.replace(rest=None, motion_bias=None), 1),

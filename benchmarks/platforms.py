@@ -32,6 +32,9 @@ def variants() -> list[tuple[str, Params]]:
     D = Params()
     return [
         ("Params() (default)", D),
+        ("  no sustained-acceleration variance (sustained=None)", D.replace(sustained=None)),
+        ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
+        ("  sustained: tolerance 0.1 m/s2", D.replace(sustained=D.sustained.replace(tol=0.1))),
         ("  no bias hold (bias_hold=None)", D.replace(bias_hold=None)),
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),

@@ -32,13 +32,14 @@ def fresh(golden):
     mk = _maker()
     out = {}
     sim = (golden["sim_in/gyr"], golden["sim_in/acc"], golden["sim_in/dt"])
-    for rec, data in (("sim", sim), ("excerpt", mk.excerpt_recording())):
+    veh = (golden["veh_in/gyr"], golden["veh_in/acc"], golden["veh_in/dt"])
+    for rec, data in (("sim", sim), ("excerpt", mk.excerpt_recording()), ("veh", veh)):
         for k, v in mk.compute(*data).items():
             out[f"{rec}/{k}"] = v
     return out
 
 
-@pytest.mark.parametrize("rec", ["sim", "excerpt"])
+@pytest.mark.parametrize("rec", ["sim", "excerpt", "veh"])
 @pytest.mark.parametrize("case", ["default", "default6", "paper", "cpp", "smooth", "smooth6"])
 def test_outputs_match_the_snapshot(golden, fresh, rec, case):
     prefix = f"{rec}/{case}/"
@@ -65,6 +66,12 @@ def test_the_snapshot_sees_every_stage(golden):
     # the bias is learnt from a cold start to within 0.35 deg/s of the simulated one (the run ends
     # in motion, where the bias hold slows learning)
     assert np.abs(res.bias[-1] - np.radians([1.5, -0.8, 2.0])).max() < np.radians(0.35)
+    # the vehicle: its sustained turns pass through the sustained-acceleration variance and the
+    # bias hold (without either the outputs differ well beyond the tolerance)
+    g, a, d = golden["veh_in/gyr"], golden["veh_in/acc"], golden["veh_in/dt"]
+    q = estimate(g, a, dt=d, params=Params()).quat
+    for off in ("sustained", "bias_hold"):
+        assert np.abs(estimate(g, a, dt=d, params=Params().replace(**{off: None})).quat - q).max() > 1e-3, off
 
 
 @pytest.fixture(scope="module")

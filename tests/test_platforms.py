@@ -75,18 +75,20 @@ def _bias_error_after(res, sim, after_s):
     return float(np.degrees(np.abs(res.bias[late] - sim.gyr_bias_true[late])).max())
 
 
-@pytest.mark.parametrize("platform,rate,bound", [("vehicle", 30.0, 6.0), ("multirotor", 100.0, 2.0),
-                                                 ("multirotor", 30.0, 2.0), ("multirotor", 1000.0, 2.0)])
-def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound):
+@pytest.mark.parametrize("platform,rate,bound,factor", [("vehicle", 30.0, 6.0, 2.0), ("multirotor", 100.0, 2.0, 3.0),
+                                                        ("multirotor", 30.0, 2.0, 3.0),
+                                                        ("multirotor", 1000.0, 2.0, 3.0)])
+def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound, factor):
     """Industrial part (offsets within 0.2 deg/s) on a vehicle in sustained 2-5 m/s^2 turns, or a
     multirotor in aggressive flight: with the hold the bias error stays below ``bound``; without
-    it (the mechanism removed, all else equal) it is at least three times larger (the vertical
-    axis runs to 7-18 deg/s: the bias that stops the turn)."""
+    it (the mechanism removed, all else equal) it is at least ``factor`` times larger (the
+    vertical axis runs to 7-18 deg/s: the bias that stops the turn; on the vehicle the
+    sustained-acceleration variance already keeps part of the turn out, hence 2)."""
     sim = platform_recording(platform, rate, "industrial", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
     off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=None))
     e_on, e_off = _bias_error_after(on, sim, 10.0), _bias_error_after(off, sim, 10.0)
-    assert e_on < bound and e_off > 3.0 * e_on
+    assert e_on < bound and e_off > factor * e_on
 
 
 def test_bias_hold_lets_a_handheld_sensor_learn_its_bias():
@@ -108,3 +110,47 @@ def test_hold_keeps_the_covariance_symmetric_positive_definite():
     # positive semi-definite (the projection onto |c| = 1 leaves no variance along c)
     assert np.linalg.eigvalsh(P).min() > -1e-12 * np.abs(P).max()
     assert (np.diagonal(P, axis1=1, axis2=2) > 0).all()
+
+
+def _inclination_rmse(res, sim) -> float:
+    """Inclination RMSE (deg) against the simulation's truth."""
+    from dcmimu.experiments.metrics import rmse
+
+    return rmse(res.quat, sim.quat).inclination
+
+
+@pytest.mark.parametrize("rate", [30.0, 1000.0])
+def test_sustained_acceleration_keeps_a_vehicles_turns_out_of_the_tilt(rate):
+    """A vehicle in sustained 2-5 m/s^2 turns (industrial part): the specific-force excess
+    raises R while the turn lasts, and the inclination error falls by at least a quarter
+    against the same filter without it (the mechanism removed, all else equal); the bias
+    error falls with it, since the turn no longer tilts c and the bias that would follow."""
+    sim = platform_recording("vehicle", rate, "industrial", seed=0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(sustained=None))
+    assert _inclination_rmse(on, sim) < 0.75 * _inclination_rmse(off, sim)
+    assert _bias_error_after(on, sim, 10.0) < 0.6 * _bias_error_after(off, sim, 10.0)
+
+
+def _level_run(acc_x, params, rate=100.0):
+    """A level, still gyroscope (no rotation) and an accelerometer that adds ``acc_x`` (m/s^2,
+    per sample) along x: the true attitude stays level. Returns the final tilt (deg)."""
+    n = len(acc_x)
+    acc = np.column_stack((acc_x, np.zeros(n), np.full(n, 9.8189)))
+    res = estimate(np.zeros((n, 3)), acc, rate=rate, params=params.replace(rest=None, motion_bias=None))
+    return np.degrees(np.arccos(np.clip(res.dcm[:, 2], -1.0, 1.0)))
+
+
+def test_sustained_excess_is_a_lasting_acceleration_not_motion_that_comes_and_goes():
+    """A lasting 5 m/s^2 (27 deg of apparent tilt), 5 s after it began: with the excess the
+    estimate has followed the false vertical at most 80 % as far as without (an acceleration
+    that lasts forever still wins in the end: R grows, it does not stop the update). A
+    zero-mean 3 m/s^2 oscillation at 2 Hz leaves no lasting excess: the estimate is the same
+    with and without (to 0.05 deg)."""
+    t = np.arange(1000) / 100.0
+    step = np.where(t >= 5.0, 5.0, 0.0)
+    with_it = _level_run(step, Params())[-1]
+    without = _level_run(step, Params().replace(sustained=None))[-1]
+    assert without > 20.0 and with_it < 0.8 * without
+    wave = 3.0 * np.sin(2 * np.pi * 2.0 * t)
+    assert np.abs(_level_run(wave, Params()) - _level_run(wave, Params().replace(sustained=None))).max() < 0.05

@@ -3,14 +3,17 @@
 Run this only when a change is meant to alter the filter's numbers, and say so in the
 commit message; ``tests/test_golden.py`` compares every run against this file to 1e-12.
 
-Two recordings:
+Three recordings:
 
 - ``excerpt``: the shipped BROAD excerpt (55 s, 286 Hz, real sensor);
 - ``sim``: a simulated one made here and stored whole, so that a later change of the
   simulator cannot move it: rest, mixed motion with a gyroscope bias, a rest, the same motion
   played backwards, jittered sample periods, a few missing gyroscope and accelerometer
   samples. It passes through every stage of the default filter (rest detection, motion
-  resuming with the motion-bias memory, the coupled low-pass, the scale states).
+  resuming with the motion-bias memory, the coupled low-pass, the scale states);
+- ``veh``: a simulated ground vehicle (40 s at 50 Hz, industrial part, stored whole) driving
+  from its first sample through sustained turns: the bias hold and the sustained-acceleration
+  variance at work.
 
 For each case the snapshot holds every ``STRIDE``-th row of every output (a wrong number
 anywhere propagates into the rows that follow), every ``COV_STRIDE``-th covariance and the
@@ -60,6 +63,14 @@ def sim_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     gyr[[900, 3001, 3002]] = np.nan
     acc[[1200, 4000]] = np.nan
     return gyr, acc, dt
+
+
+def vehicle_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """gyr, acc, dt of the simulated vehicle (40 s at 50 Hz)."""
+    from dcmimu.simulate import platform_recording
+
+    sim = platform_recording("vehicle", 50.0, "industrial", seed=5, duration_s=40.0)
+    return sim.gyr, sim.acc, sim.dt
 
 
 def excerpt_recording() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -153,8 +164,9 @@ def compute(gyr: np.ndarray, acc: np.ndarray, dt: np.ndarray) -> dict[str, np.nd
 def snapshot() -> dict[str, np.ndarray]:
     gs, as_, ds = sim_recording()
     ge, ae, de = excerpt_recording()
-    snap = {"sim_in/gyr": gs, "sim_in/acc": as_, "sim_in/dt": ds}
-    for rec, (g, a, d) in (("sim", (gs, as_, ds)), ("excerpt", (ge, ae, de))):
+    gv, av, dv = vehicle_recording()
+    snap = {"sim_in/gyr": gs, "sim_in/acc": as_, "sim_in/dt": ds, "veh_in/gyr": gv, "veh_in/acc": av, "veh_in/dt": dv}
+    for rec, (g, a, d) in (("sim", (gs, as_, ds)), ("excerpt", (ge, ae, de)), ("veh", (gv, av, dv))):
         for k, v in compute(g, a, d).items():
             snap[f"{rec}/{k}"] = v
     gh, ah, dh, mh = heading_sim_recording()

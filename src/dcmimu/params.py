@@ -1,7 +1,7 @@
 """Filter parameters of DCM-IMU (Hyyti & Visala 2015, Table 1).
 
 :class:`Params` holds the published filter's numbers as plain fields and every option the
-paper does not have as a small frozen group (:class:`LowPass`, :class:`SlowTurn`,
+paper does not have as a small frozen group (:class:`LowPass`, :class:`SlowTurn`, :class:`Sustained`,
 :class:`Rest`, :class:`MotionBias`, :class:`GyrScale`, :class:`BiasHold`). A group that is
 ``None`` is off, so :meth:`Params.paper` is "every group off" by construction. Units are SI.
 """
@@ -309,9 +309,44 @@ class BiasHold(_Group):
     RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0)}
 
 
+@dataclass(frozen=True)
+class Sustained(_Group):
+    """More accelerometer variance while a sustained acceleration shows (paper: none).
+
+    A horizontal acceleration a (a vehicle's turn, braking; a multirotor accelerating)
+    tilts the apparent vertical by about a/g0, and raises the specific force to
+    √(g0² + a²), by about a²/(2·g0). The low-pass averages motion that comes and goes, so
+    what is left of the excess in the measurement the update uses, low-passed again over
+    ``tau_s``, is the sign of an acceleration that lasts. Beyond ``tol`` (what the sensor's
+    own scale and offset errors explain) it gives a² = 2·g0·excess, and the measurement
+    variance grows by ``r_s``·a². The excess does not depend on the attitude estimate, so
+    a tilt error cannot inflate it (unlike the paper's adaptive term ``r_a2``, which a wrong
+    bias feeds).
+
+    Attributes
+    ----------
+    r_s : float
+        Seconds (default 3): variance per (m/s²)² of sustained acceleration, as a density
+        ((m/s²)²·s, like ``Params.r_acc2``), about how long such an acceleration lasts.
+    tol : float
+        m/s² (default 0.2, 2 % of g: a consumer accelerometer's scale error).
+    tau_s : float
+        Time constant of the low-pass of the excess, s (default 1.75).
+    """
+
+    r_s: float = 3.0
+    tol: float = 0.2
+    tau_s: float = 1.75
+
+    SWITCH: ClassVar[str] = "r_s"
+    OFF: ClassVar[dict] = dict(r_s=0.0)
+    POSITIVE: ClassVar[tuple] = ("r_s", "tau_s")
+    NON_NEGATIVE: ClassVar[tuple] = ("tol",)
+
+
 #: The option groups: Params field -> group class.
-GROUPS: dict[str, type] = dict(lowpass=LowPass, slow_turn=SlowTurn, rest=Rest, motion_bias=MotionBias,
-                               gyr_scale=GyrScale, bias_hold=BiasHold)
+GROUPS: dict[str, type] = dict(lowpass=LowPass, slow_turn=SlowTurn, sustained=Sustained, rest=Rest,
+                               motion_bias=MotionBias, gyr_scale=GyrScale, bias_hold=BiasHold)
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
 NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init")
@@ -394,6 +429,8 @@ class Params:
         The accelerometer low-pass carried along by the gyroscope.
     slow_turn : SlowTurn or None
         Extra accelerometer variance while the sensor turns slowly.
+    sustained : Sustained or None
+        More accelerometer variance while a sustained acceleration shows.
     rest : Rest or None
         Rest detection and the zero-rate update.
     motion_bias : MotionBias or None
@@ -422,6 +459,7 @@ class Params:
     q_scale2: float = 1e-5
     lowpass: Optional[LowPass] = LowPass()
     slow_turn: Optional[SlowTurn] = SlowTurn()
+    sustained: Optional[Sustained] = Sustained()
     rest: Optional[Rest] = Rest()
     motion_bias: Optional[MotionBias] = MotionBias()
     gyr_scale: Optional[GyrScale] = GyrScale()

@@ -243,6 +243,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
         st[I_KREST] = 1.0 - math.exp(-h / cfg[C_REST_LP_S])
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
+        st[I_KNORM] = 1.0 - math.exp(-h / cfg[C_SUSTAINED_TAU_S]) if cfg[C_SUSTAINED_R_S] > 0.0 else 0.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
         init_cov9(st, cfg[C_SCALE_P0])
 
@@ -565,6 +566,8 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
         sb = cfg[C_R_STILL_BIAS_STD]
         fb = 1.0 / (1.0 + vb / (sb * sb)) if sb > 0.0 else 1.0
         r += fb * cfg[C_R_STILL] / (1.0 + wr) / (g0 * g0)
+    if cfg[C_SUSTAINED_R_S] > 0.0:
+        r += _sustained_variance(st, cfg) / (g0 * g0)
     if raw_at_rest:
         r = cfg[C_REST_ACC_R2] / (g0 * g0)
     if cfg[C_DENSITY] != 0.0:
@@ -572,6 +575,20 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
     if cfg[C_ACC_LP_S] > 0.0 and not raw_at_rest:
         r /= st[I_W]
     return r
+
+
+@njit(**_NB)
+def _sustained_variance(st, cfg):
+    """Stage 7a: a horizontal acceleration a raises the specific force to sqrt(g0^2 + a^2), by
+    about a^2 / (2 g0), and tilts the apparent vertical by a / g0; zero-mean motion leaves no
+    lasting excess once low-passed. The excess beyond what the sensor's own errors explain
+    (SUSTAINED_TOL) gives a^2 = 2 g0 excess, and its variance, ((m/s^2)^2 s), SUSTAINED_R_S a^2."""
+    g0 = cfg[C_G0]
+    z0 = st[I_Z]  # the measurement the update uses (low-passed, or raw at rest)
+    z1 = st[I_Z + 1]
+    z2 = st[I_Z + 2]
+    st[I_DNORM] += st[I_KNORM] * (math.sqrt(z0 * z0 + z1 * z1 + z2 * z2) - g0 - st[I_DNORM])
+    return cfg[C_SUSTAINED_R_S] * 2.0 * g0 * max(0.0, st[I_DNORM] - cfg[C_SUSTAINED_TOL])
 
 
 @njit(**_NB)

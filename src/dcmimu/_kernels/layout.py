@@ -44,11 +44,14 @@ STATE = (
     ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
     ("KREST", 1, "cache: gain of the rest-detection low-passes"),
     ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
+    ("KNORM", 1, "cache: gain of the low-pass of the specific-force excess (DNORM)"),
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
     ("SLP", 9, "S = dm/db, how m depends on the bias estimate (3x3 row-major)"),
     ("SK", 9, "S_k = dm/dk, how m depends on the scale errors (3x3 row-major)"),
+    # sustained acceleration: how much the specific force exceeds gravity, low-passed
+    ("DNORM", 1, "low-passed |z| - g0 of the measurement the update uses, m/s^2"),
     # does the accelerometer follow gravity? (the bias hold)
     ("APREV", 3, "the accelerometer direction (unit) at the start of the current window; zero before the first sample"),
     ("ACAR", 3, "that direction turned by the gyroscope since the window began"),
@@ -130,6 +133,10 @@ CONFIG = (
                                                 "following gravity by half, rad/s"),
     ("HOLD_BIAS_STD", "bias_hold.bias_std", VALUE, "bias std at which the hold has faded by half, rad/s; 0 = no fade"),
     ("FOLLOW_S", "bias_hold.follow_s", VALUE, "time constant of the statistics N and D, s"),
+    ("SUSTAINED_R_S", "sustained.r_s", VALUE, "accelerometer variance per (m/s^2)^2 of sustained horizontal "
+                                                "acceleration, s; 0 = off"),
+    ("SUSTAINED_TOL", "sustained.tol", VALUE, "specific-force excess the sensor's own errors explain, m/s^2"),
+    ("SUSTAINED_TAU_S", "sustained.tau_s", VALUE, "time constant of the low-pass of the excess, s"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
 )
