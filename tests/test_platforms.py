@@ -143,7 +143,7 @@ def _level_run(acc_x, params, rate=100.0):
 
 def test_sustained_excess_is_a_lasting_acceleration_not_motion_that_comes_and_goes():
     """A lasting 5 m/s^2 (27 deg of apparent tilt), 5 s after it began: with the excess the
-    estimate has followed the false vertical at most 80 % as far as without (an acceleration
+    estimate has followed the false vertical at most 85 % as far as without (an acceleration
     that lasts forever still wins in the end: R grows, it does not stop the update). A
     zero-mean 3 m/s^2 oscillation at 2 Hz leaves no lasting excess: the estimate is the same
     with and without (to 0.05 deg)."""
@@ -151,6 +151,6 @@ def test_sustained_excess_is_a_lasting_acceleration_not_motion_that_comes_and_go
     step = np.where(t >= 5.0, 5.0, 0.0)
     with_it = _level_run(step, Params())[-1]
     without = _level_run(step, Params().replace(sustained=None))[-1]
-    assert without > 20.0 and with_it < 0.8 * without
+    assert without > 20.0 and with_it < 0.85 * without
     wave = 3.0 * np.sin(2 * np.pi * 2.0 * t)
     assert np.abs(_level_run(wave, Params()) - _level_run(wave, Params().replace(sustained=None))).max() < 0.05

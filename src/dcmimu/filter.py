@@ -563,6 +563,7 @@ def _raw_from_state(state: FilterState, cfg: np.ndarray) -> np.ndarray:
 
 _ndarray = np.ndarray
 _NAN3 = np.full(3, np.nan)
+_stream_update = _k.stream_update  # one attribute lookup less per streamed sample
 
 
 def _vec3(name: str, v: ArrayLike) -> np.ndarray:
@@ -608,6 +609,7 @@ class DCMIMU:
         self._heading = heading or HeadingParams()
         self._hc = self._heading.to_array()
         self._hs = np.zeros(_hk.HST_LEN)
+        self._heading_on = False  # whether the heading filter has started (J_INIT), kept in Python for speed
         self._hq = np.empty(4)  # scratch: q_rel of the latest step
         self._mag_status = _hk.NO_MAG
         before_kernels()
@@ -620,6 +622,7 @@ class DCMIMU:
         """Back to the initial state."""
         self._st[:] = _initial_state(self._params)
         self._hs[:] = 0.0
+        self._heading_on = False
         self._mag_status = _hk.NO_MAG
 
     def update(self, gyr: ArrayLike, acc: ArrayLike, dt: float, mag: Optional[ArrayLike] = None) -> int:
@@ -631,8 +634,23 @@ class DCMIMU:
         magnetometer sample has been given, :attr:`quat` and :attr:`yaw` are absolute and
         :attr:`mag_status` tells what became of the latest one.
         """
-        if mag is None and self._hs[_hk.J_INIT] == 0.0:
+        if mag is None and not self._heading_on:
+            # the fast path: float64 numpy arrays and a float period go straight to the kernel
+            if (gyr.__class__ is _ndarray and acc.__class__ is _ndarray and dt.__class__ is float
+                    and gyr.dtype.char == "d" and acc.dtype.char == "d" and H_MIN <= dt <= H_MAX):
+                try:
+                    rc = _stream_update(self._buf, gyr, acc, dt)
+                except Exception:  # e.g. a 2-D array: _update converts (or explains)
+                    rc = -1
+                if rc >= 0:
+                    return rc
             return self._update(gyr, acc, dt)
+        try:
+            return self._update_with_heading(gyr, acc, dt, mag)
+        finally:
+            self._heading_on = self._hs[_hk.J_INIT] != 0.0
+
+    def _update_with_heading(self, gyr, acc, dt, mag) -> int:
         # both filters in one compiled call (the heading filter sees every sample once it started)
         if mag is None:
             mag = _NAN3
@@ -790,3 +808,4 @@ class DCMIMU:
             if h.shape != (_hk.HST_LEN,) or not np.isfinite(h).all():
                 raise InputError(f"state.heading must be {_hk.HST_LEN} finite numbers")
             self._hs[:] = h
+        self._heading_on = self._hs[_hk.J_INIT] != 0.0

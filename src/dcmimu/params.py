@@ -321,7 +321,8 @@ class Sustained(_Group):
     own scale and offset errors explain) it gives a² = 2·g0·excess, and the measurement
     variance grows by ``r_s``·a². The excess does not depend on the attitude estimate, so
     a tilt error cannot inflate it (unlike the paper's adaptive term ``r_a2``, which a wrong
-    bias feeds).
+    bias feeds). With ``prediction="first_order"`` the carried low-pass lengthens as it is
+    turned, and the excess takes that for acceleration: use it with the exact prediction.
 
     Attributes
     ----------
@@ -331,12 +332,14 @@ class Sustained(_Group):
     tol : float
         m/s² (default 0.2, 2 % of g: a consumer accelerometer's scale error).
     tau_s : float
-        Time constant of the low-pass of the excess, s (default 1.75).
+        Time constant of the low-pass of the excess, s (default 3: a vehicle's turn or braking
+        lasts seconds, a hand's or a body's motion reverses within about one; 1.75 s, the
+        low-pass's own, let BROAD's fast translation count as sustained).
     """
 
     r_s: float = 3.0
     tol: float = 0.2
-    tau_s: float = 1.75
+    tau_s: float = 3.0
 
     SWITCH: ClassVar[str] = "r_s"
     OFF: ClassVar[dict] = dict(r_s=0.0)
