@@ -114,7 +114,7 @@ def test_units_in_the_header_and_lenient_rows(tmp_path):
     h5 = tmp_path / "x.h5"
     from dcmimu.simulate import simulate
     simulate(2, 50.0).write_hdf5(h5)
-    with pytest.raises(InputError, match="--columns apply to CSV files only"):
+    with pytest.raises(InputError, match="columns apply to CSV files only"):
         read(h5, columns=["a"] * 6)
 
 

@@ -188,10 +188,11 @@ def read(path: Union[str, pathlib.Path], *, columns: Optional[Sequence[Union[str
         raise InputError(f"{p}: unknown kind of file ({suffix}); dcmimu reads CSV/text ({', '.join(CSV_SUFFIXES[:-1])}), "
                          "HDF5 and MAT (BROAD layout), PX4 ULog (.ulg) and ROS bags (.bag, .db3, .mcap, a bag folder)")
     if not csv_like:
-        given = [o for o, v in (("--columns", columns), ("--delimiter", delimiter), ("--skip-rows", skip_rows or None),
-                                ("--time-unit", time_unit)) if v is not None]
+        given = [o for o, v in (("columns", columns), ("delimiter", delimiter), ("skip_rows", skip_rows or None),
+                                ("time_unit", time_unit)) if v is not None]
         if given:
-            raise InputError(f"{p}: {', '.join(given)} apply to CSV files only (this format names its own fields)")
+            raise InputError(f"{p}: {', '.join(given)} apply to CSV files only (this format names its own fields; "
+                             f"CLI: {', '.join('--' + o.replace('_', '-') for o in given)})")
     if suffix == ".ulg" or rosbag.is_rosbag(p):
         rec = ulog.read_ulog(p, topic) if suffix == ".ulg" else rosbag.read_rosbag(p, topic)
         if gyr_unit not in (None, "rad/s") or acc_unit not in (None, "m/s2") or mag_unit is not None:
@@ -358,8 +359,8 @@ def _resolve_unit(p, kind: str, given: Optional[str], header: Optional[list], co
         raise InputError(f"{p}: the header gives different units for the {kind} columns: {', '.join(sorted(found))}")
     h = found.pop() if found else None
     if given is not None and h is not None and given != h:
-        raise InputError(f"{p}: the header says the {kind} columns are in {h}, but {option} {given} was given; "
-                         "drop the option or correct the header")
+        raise InputError(f"{p}: the header says the {kind} columns are in {h}, but {option.lstrip('-').replace('-', '_')}="
+                         f"{given!r} was given (CLI: {option} {given}); drop it or correct the header")
     return (given or h or default), (given is None and h is not None)
 
 
