@@ -35,6 +35,8 @@ def variants() -> list[tuple[str, Params]]:
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
         ("  sustained: tolerance 0.1 m/s2", D.replace(sustained=D.sustained.replace(tol=0.1))),
+        ("  horizontal bias held in full (before)", D.with_values({"bias_hold.horizontal": 1.0})),
+        ("  horizontal bias held at 0.8", D.with_values({"bias_hold.horizontal": 0.8})),
         ("  no bias hold (bias_hold=None)", D.replace(bias_hold=None)),
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),

@@ -2,6 +2,7 @@
 trajectories, and the bias hold that keeps vehicles and multirotors from inventing a bias."""
 
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -154,3 +155,43 @@ def test_sustained_excess_is_a_lasting_acceleration_not_motion_that_comes_and_go
     assert without > 20.0 and with_it < 0.85 * without
     wave = 3.0 * np.sin(2 * np.pi * 2.0 * t)
     assert np.abs(_level_run(wave, Params()) - _level_run(wave, Params().replace(sustained=None))).max() < 0.05
+
+
+@pytest.mark.parametrize("platform", ["vehicle", "multirotor"])
+def test_horizontal_bias_is_learnt_slowly_while_the_vertical_one_is_held(platform):
+    """Consumer part (offsets up to 5 deg/s, no rest to measure them): the hold lets a tenth of
+    the correction of the horizontal bias components through (they tilt the estimate, and the
+    accelerometer shows that tilt over time), so the inclination error falls by at least a
+    quarter and the bias error shrinks against holding every component alike (the mechanism
+    removed); the vertical component stays held, so the shared robot bags' |b_z| bound holds
+    (test_recordings)."""
+    sim = platform_recording(platform, 100.0, "consumer", seed=0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    alike = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.horizontal": 1.0}))
+    assert _inclination_rmse(on, sim) < 0.75 * _inclination_rmse(alike, sim)
+    assert _bias_error_after(on, sim, 10.0) < _bias_error_after(alike, sim, 10.0)
+
+
+VEHICLES = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "vehicles"
+#: The issue's targets on the shared robot bags, with VQF 2.1.2's measured errors (inclination,
+#: yaw change, deg): |b| within 1 deg/s; yaw change <= max(1.1 VQF, VQF + 1); inclination
+#: <= max(1.1 VQF, VQF + 0.2).
+BAG_VQF = {"husky_test1.bag": (0.36, 21.1), "jackal_test2.bag": (1.03, 0.6)}
+
+
+@pytest.mark.parametrize("bag", sorted(BAG_VQF))
+def test_shared_robot_bags_meet_the_targets(bag):
+    """The default on the two shared ground-robot bags (driving from the first sample): no
+    invented bias, yaw change and inclination within the targets against VQF."""
+    pytest.importorskip("rosbags")
+    path = VEHICLES / bag
+    if not path.exists():
+        pytest.skip(f"{path} not found (../shared is only on the developers' machines)")
+    from dcmimu.experiments import recordings as R
+
+    case = R.case_from_file(path)
+    s = R.score(case, R.dcmimu_estimator(Params())(case))
+    vqf_incl, vqf_yaw = BAG_VQF[bag]
+    assert max(s.bias_max) < 1.0
+    assert s.yaw_change <= max(1.1 * vqf_yaw, vqf_yaw + 1.0)
+    assert s.inclination <= max(1.1 * vqf_incl, vqf_incl + 0.2)

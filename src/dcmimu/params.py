@@ -292,6 +292,16 @@ class BiasHold(_Group):
         Rad/s (default 10 °/s). 0 = the rate condition off.
     bias_std : float
         Rad/s (default 1 °/s). 0 = no fade.
+    horizontal : float
+        0–1 (default 0.9): the part of the hold applied to the bias components across the
+        gravity direction c (the horizontal ones); the component along c is held in full.
+        A bias about the vertical turns the sensor about gravity and leaves the tilt alone, so
+        the accelerometer sees it only through what the turn does to the low-pass, which is
+        exactly what a vehicle's centripetal acceleration fakes. A horizontal bias tilts the
+        estimate, and over long times the accelerometer shows that tilt (its mean is gravity
+        once the velocity stops growing), so it is learnt on, at 1 − 0.9 = a tenth of the
+        speed: over ten times the averaging a vehicle's or a multirotor's accelerations
+        average out, a bias does not. 1 = the whole correction held alike (before).
     follow_s : float
         Seconds (default 10), the averaging time of κ and D: longer than one manoeuvre, so that
         a turn or a tilt does not count as following by itself.
@@ -301,12 +311,13 @@ class BiasHold(_Group):
     tilt_rate: float = math.radians(10.0)
     bias_std: float = math.radians(1.0)
     follow_s: float = 10.0
+    horizontal: float = 0.9
 
     SWITCH: ClassVar[str] = "fraction"
     OFF: ClassVar[dict] = dict(fraction=0.0)
     POSITIVE: ClassVar[tuple] = ("fraction", "follow_s")
-    NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std")
-    RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0)}
+    NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std", "horizontal")
+    RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0), "horizontal": (0.0, 1.0)}
 
 
 @dataclass(frozen=True)

@@ -608,13 +608,16 @@ def _coupling(st, g0, S):
 
 
 @njit(**_NB)
-def _hold_bias(st, nine, f, K, M, y0, y1, y2):
+def _hold_bias(st, nine, f, hz, K, M, y0, y1, y2):
     """Take back the fraction f of the correction of the bias (and scale) states, K_x y for
-    the rows x = 3.., after the standard update with K, and keep P honest for the gain
-    actually used, K' = K - D with D = f K_x in those rows: P = P_std + D S D^T, i.e.
-    P_xx += f^2 K_x S K_x^T = f^2 M_x K_x^T (K S = M = P H^T, the rows of the update's M)."""
+    the rows x = 3.., after the standard update with K (of the bias components across c only
+    the fraction hz of that), and keep P honest for the gain actually used, K' = K - D with
+    D = f B K_x in those rows (B = c c^T/|c|^2 + hz (I - c c^T/|c|^2) for the bias, 1 for the
+    scale): P = P_std + D S D^T, i.e. P_xx += f^2 (B M_x)(B K_x)^T (K S = M = P H^T)."""
     n = 9 if nine else 6
     P = st[I_P:I_P + T9]
+    if hz < 1.0:
+        _project_hold_rows(st, K, M, hz)
     q = f * f
     for i in range(3, n):
         a0 = K[3 * i]
@@ -626,6 +629,22 @@ def _hold_bias(st, nine, f, K, M, y0, y1, y2):
         u2 = q * M[3 * i + 2]
         for j in range(i, n):
             P[tri(i, j, n)] += u0 * K[3 * j] + u1 * K[3 * j + 1] + u2 * K[3 * j + 2]
+
+
+@njit(**_NB)
+def _project_hold_rows(st, K, M, hz):
+    """Replace the bias rows (3-5) of K and M, column by column, by B times them: their
+    component along c plus hz times the component across c."""
+    c0 = st[I_C]
+    c1 = st[I_C + 1]
+    c2 = st[I_C + 2]
+    ic = 1.0 / (c0 * c0 + c1 * c1 + c2 * c2)
+    for X in (K, M):
+        for col in range(3):
+            d = (1.0 - hz) * (c0 * X[9 + col] + c1 * X[12 + col] + c2 * X[15 + col]) * ic
+            X[9 + col] = hz * X[9 + col] + d * c0
+            X[12 + col] = hz * X[12 + col] + d * c1
+            X[15 + col] = hz * X[15 + col] + d * c2
 
 
 @njit(**_NB)
@@ -702,7 +721,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
         _update_direct(st, cfg, P, K, r, y0, y1, y2)
         return
     if hold > 0.0:
-        _hold_bias(st, nine, hold, K, M, y0, y1, y2)
+        _hold_bias(st, nine, hold, cfg[C_HOLD_HORIZONTAL], K, M, y0, y1, y2)
 
 
 @njit(**_NB)

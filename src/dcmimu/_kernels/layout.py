@@ -133,6 +133,8 @@ CONFIG = (
                                                 "following gravity by half, rad/s"),
     ("HOLD_BIAS_STD", "bias_hold.bias_std", VALUE, "bias std at which the hold has faded by half, rad/s; 0 = no fade"),
     ("FOLLOW_S", "bias_hold.follow_s", VALUE, "time constant of the statistics N and D, s"),
+    ("HOLD_HORIZONTAL", "bias_hold.horizontal", VALUE, "the part of the hold applied to the bias components across c "
+                                                      "(horizontal); 1 = as along c"),
     ("SUSTAINED_R_S", "sustained.r_s", VALUE, "accelerometer variance per (m/s^2)^2 of sustained horizontal "
                                                 "acceleration, s; 0 = off"),
     ("SUSTAINED_TOL", "sustained.tol", VALUE, "specific-force excess the sensor's own errors explain, m/s^2"),
