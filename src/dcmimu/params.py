@@ -692,12 +692,15 @@ def _is_flat(d: dict) -> bool:
 def _from_flat(d: dict) -> Params:
     """Params from the flat fields of a version-1 file: a group whose switch field has its
     "off" value becomes None; the rest keep the defaults of ``Params()``."""
+    groups = sorted(k for k in d if k in GROUPS and k not in LEGACY)
+    if groups:
+        raise InputError(f"parameters mix the flat fields of version 1 ({', '.join(sorted(set(d) & set(LEGACY)))}) "
+                         f"with option groups ({', '.join(groups)}); write either, e.g. rest_gate as "
+                         "\"rest\": {\"gate\": ...}")
     known = set(_FIELD_NAMES) | set(LEGACY)
     unknown = sorted(set(d) - known)
     if unknown:
         raise InputError(f"unknown parameter(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-    if any(k in GROUPS and k not in LEGACY for k in d):
-        raise InputError("parameters mix the flat fields of version 1 with option groups")
     top = {k: v for k, v in d.items() if k not in LEGACY}
     given: dict[str, dict] = {}
     for k, v in d.items():
