@@ -1,7 +1,9 @@
 """Platforms: the default against paper() and VQF on robots, drones and hands, and the ablation
 of the bias prior and the bias hold.
 
-    python benchmarks/platforms.py [--quick]     # --quick: 30, 100 and 1000 Hz only
+    python benchmarks/platforms.py [--quick] [--seeds 1,2,3] [--rates 50,200]
+    # --quick: 30, 100 and 1000 Hz only; --seeds: other simulated draws (held out: the
+    # defaults were chosen on seed 0); --rates: the rates to simulate
 
 Cases: the two shared robot bags (../shared/data/vehicles, when present; reference = the
 IMU's own orientation) and the simulated platforms of ``dcmimu.simulate.platforms`` (vehicle,
@@ -59,16 +61,30 @@ def broad_means(p: Params) -> str:
     return "BROAD incl {:.3f}, +7 cold {:.3f}, +2 moving {:.3f}, +7 moving {:.3f}".format(*m)
 
 
+def _option(name: str, default: tuple) -> tuple:
+    """A comma-separated list after ``name`` on the command line, or ``default``."""
+    if name in sys.argv:
+        k = sys.argv.index(name)
+        if k + 1 >= len(sys.argv):
+            sys.exit(f"{name} needs a comma-separated list, e.g. {name} 1,2,3")
+        try:
+            return tuple(float(v) for v in sys.argv[k + 1].split(","))
+        except ValueError:
+            sys.exit(f"{name}: expected numbers, got {sys.argv[k + 1]!r}")
+    return default
+
+
 def main() -> None:
     quick = "--quick" in sys.argv
-    rates = (30.0, 100.0, 1000.0) if quick else (30.0, 50.0, 100.0, 200.0, 1000.0)
+    rates = _option("--rates", (30.0, 100.0, 1000.0) if quick else (30.0, 50.0, 100.0, 200.0, 1000.0))
+    seeds = tuple(int(v) for v in _option("--seeds", (0,)))
     cases = []
     if (SHARED / "vehicles").is_dir():
         try:
             cases += rb.load_cases([SHARED / "vehicles"])
         except Exception as exc:  # the bags need the ros extra
             print(f"(shared bags skipped: {exc})")
-    sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"))
+    sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"), seeds=seeds)
     cases += sims
     vqf = rb.estimators(["vqf"])
     if not vqf:
