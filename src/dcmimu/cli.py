@@ -112,6 +112,35 @@ def _flush(caught) -> None:
     caught.clear()
 
 
+def _filter_options(f):
+    """Which filter and how it starts (run, batch)."""
+    for opt in reversed([
+            click.option("--g0", type=float, help="Local gravity in m/s^2 (default 9.8189, Helsinki)."),
+            click.option("--paper", is_flag=True, help="Use the published filter exactly (Params.paper())."),
+            click.option("--params", "params_file", type=click.Path(dir_okay=False),
+                         help="Parameters from a JSON file (as written by `dcmimu tune --out`)."),
+            click.option("--init", type=click.Choice(["accel", "params"]), default="accel", show_default=True,
+                         help="Start from the first accelerometer sample, or level (the paper's x0)."),
+            click.option("--calibration", "cal_file", type=click.Path(dir_okay=False),
+                         help="Apply this calibration (from `dcmimu calibrate`) first; uses the temperature column."),
+            click.option("--smooth", is_flag=True, help="Offline: Rauch-Tung-Striebel smoother over the whole "
+                                                        "recording (each estimate uses past and future samples).")]):
+        f = opt(f)
+    return f
+
+
+def _output_options(f):
+    """How the output table is written (run, batch)."""
+    for opt in reversed([
+            click.option("--frame", type=click.Choice(["enu", "nwu", "ned"]), default="enu", show_default=True,
+                         help="Output frame (docs/conventions.md): enu (z up, FLU body), nwu, or ned (z down, "
+                              "FRD body)."),
+            click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True,
+                         help="Quaternion column order in the output.")]):
+        f = opt(f)
+    return f
+
+
 def _mag_options(f):
     """How the magnetometer is used (run, batch)."""
     for opt in reversed([
@@ -236,22 +265,10 @@ def main(ctx: click.Context) -> None:
               "optionally with the time column first.")
 @_reading_options
 @click.option("--rate", type=float, help="Sampling rate in Hz (for files without a time column; overrides it).")
-@click.option("--g0", type=float, help="Local gravity in m/s^2 (default 9.8189, Helsinki).")
-@click.option("--paper", is_flag=True, help="Use the published filter exactly (Params.paper()).")
-@click.option("--params", "params_file", type=click.Path(dir_okay=False),
-              help="Parameters from a JSON file (as written by `dcmimu tune --out`).")
-@click.option("--init", type=click.Choice(["accel", "params"]), default="accel", show_default=True,
-              help="Start from the first accelerometer sample, or level (the paper's x0).")
-@click.option("--calibration", "cal_file", type=click.Path(dir_okay=False),
-              help="Apply this calibration (from `dcmimu calibrate`) first; uses the temperature column.")
-@click.option("--smooth", is_flag=True, help="Offline: Rauch-Tung-Striebel smoother over the whole recording "
-              "(each estimate uses past and future samples).")
+@_filter_options
 @click.option("--topic", help="ULog message, optionally with its instance (vehicle_imu:1; default sensor_combined, else vehicle_imu) or ROS topic "
               "(default: the only sensor_msgs/Imu topic).")
-@click.option("--frame", type=click.Choice(["enu", "nwu", "ned"]), default="enu", show_default=True,
-              help="Output frame (docs/conventions.md): enu (z up, FLU body), nwu, or ned (z down, FRD body).")
-@click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True,
-              help="Quaternion column order in the output.")
+@_output_options
 @_mag_options
 @click.option("--plot", type=OutFile(plot=True), help="Draw angles and biases into this figure (.png, .pdf, .svg).")
 def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows, rate, g0, paper, params_file, init, cal_file,
@@ -840,14 +857,8 @@ options); --force redoes them. Results are identical to `dcmimu run` file by fil
 @_reading_options
 @click.option("--rate", type=float, help="Sampling rate, Hz, for files without time.")
 @click.option("--topic", help="ULog message or ROS topic.")
-@click.option("--g0", type=float, help="Local gravity, m/s^2.")
-@click.option("--paper", is_flag=True, help="The published filter (Params.paper()).")
-@click.option("--params", "params_file", type=click.Path(dir_okay=False), help="Parameters from `dcmimu tune`.")
-@click.option("--init", type=click.Choice(["accel", "params"]), default="accel", show_default=True)
-@click.option("--calibration", "cal_file", type=click.Path(dir_okay=False), help="Apply this calibration first.")
-@click.option("--smooth", is_flag=True, help="Offline RTS smoother.")
-@click.option("--frame", type=click.Choice(["enu", "nwu", "ned"]), default="enu", show_default=True)
-@click.option("--quat-order", type=click.Choice(["wxyz", "xyzw"]), default="wxyz", show_default=True)
+@_filter_options
+@_output_options
 @_mag_options
 def batch(inputs, out, jobs, dask_address, force, fmt, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_rows,
           rate, topic, g0,
