@@ -195,3 +195,17 @@ def test_shared_robot_bags_meet_the_targets(bag):
     assert max(s.bias_max) < 1.0
     assert s.yaw_change <= max(1.1 * vqf_yaw, vqf_yaw + 1.0)
     assert s.inclination <= max(1.1 * vqf_incl, vqf_incl + 0.2)
+
+
+def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
+    """Yaw change against the truth on the industrial vehicle (100 Hz, seed 0): the bias about
+    the vertical is held, so the heading drifts by the true offset's share only (under 30 deg
+    over the drive; VQF 2.1.2 drifts 58 deg there); without the hold the invented z bias
+    turns it by more than three times as much."""
+    from dcmimu.experiments import recordings as R
+
+    sim = platform_recording("vehicle", 100.0, "industrial", seed=0)
+    case = R.case_from_simulation("vehicle", sim)
+    on = R.score(case, R.dcmimu_estimator(Params())(case)).yaw_change
+    off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None))(case)).yaw_change
+    assert on < 30.0 and off > 3.0 * on
