@@ -368,6 +368,69 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
               mag_unit=None):
     """A CSV file (or, with ``text``, its first lines) as a Recording; with ``layout`` (a dict)
     also how its columns were understood, for reading the rest in chunks (:mod:`.stream`)."""
+    raw_lines, lines, delim = _csv_lines(p, text, delimiter, skip_rows)
+    header, first = _csv_header(raw_lines, lines, delim)
+    body_lines = lines[1:] if header is not None and not _numeric(first) else lines
+    if not body_lines:
+        raise InputError(f"{p}: a header but no data rows")
+    width = len(header) if header is not None else len(first)
+    data, body, body_lines = _csv_numbers(p, body_lines, delim, width)
+
+    idx = _map_columns(p, header, width, columns)
+    gu, g_hdr = _resolve_unit(p, "gyr", gyr_unit, header, [idx["gx"], idx["gy"], idx["gz"]], "--gyr-unit", "rad/s")
+    au, a_hdr = _resolve_unit(p, "acc", acc_unit, header, [idx["ax"], idx["ay"], idx["az"]], "--acc-unit", "m/s2")
+    tu, t_hdr = _resolve_unit(p, "t", time_unit, header, [idx["t"]] if "t" in idx else [], "--time-unit", "s")
+    gs, as_, ts = GYR_UNITS[gu], ACC_UNITS[au], TIME_UNITS[tu]
+    if "t" in idx and header is not None and time_unit is None and not t_hdr:
+        # a unit in the time column's name (t_ms, time_us, timestamp_ns) when --time-unit is not given
+        m = re.fullmatch(r"(?:t|time|timestamp|ts)_?(ms|us|ns)", header[idx["t"]].strip().lower())
+        if m:
+            ts = TIME_UNITS[m.group(1)]
+            t_hdr = True
+    from_header = [u for u, f in ((gu, g_hdr), (au, a_hdr)) if f] + ([f"time in {tu}"] if t_hdr and ts != 1.0 else [])
+    gyr = data[:, [idx["gx"], idx["gy"], idx["gz"]]] * gs
+    acc = data[:, [idx["ax"], idx["ay"], idx["az"]]] * as_
+    t, t_ns = _csv_time(p, data, body, body_lines, delim, idx, ts)
+    temp = data[:, idx["temp"]] if "temp" in idx else None
+    mag = mu = None
+    if all(k in idx for k in ("mx", "my", "mz")):
+        mu, m_hdr = _resolve_unit(p, "mag", mag_unit, header, [idx["mx"], idx["my"], idx["mz"]], "--mag-unit", "uT")
+        mag = data[:, [idx["mx"], idx["my"], idx["mz"]]] * MAG_UNITS[mu]
+        if m_hdr:
+            from_header.append(f"magnetometer in {mu}")
+    elif mag_unit is not None:
+        raise InputError(f"{p}: mag_unit given (CLI: --mag-unit) but no magnetometer columns (mx, my, mz) found")
+    ref = mov = None
+    if all(k in idx for k in ("rw", "rx", "ry", "rz")):
+        ref = data[:, [idx["rw"], idx["rx"], idx["ry"], idx["rz"]]]
+        mov = np.nan_to_num(data[:, idx["movement"]]) != 0 if "movement" in idx else np.ones(len(data), bool)
+    keep = _repeated_times(p, t)
+    if keep is not None:
+        gyr, acc, t = gyr[keep], acc[keep], t[keep]
+        t_ns, temp, ref, mov, mag = (None if a is None else a[keep] for a in (t_ns, temp, ref, mov, mag))
+    src = str(p) + (f" (units from its header: {', '.join(from_header)})" if from_header else "")
+    if layout is not None:
+        first_data = next(i for i, ln in enumerate(raw_lines) if ln.strip() and not ln.lstrip().startswith("#")
+                          and (header is None or _numeric(next(csv.reader([ln], delimiter=delim,
+                                                                           skipinitialspace=True)))))
+        layout.update(delim=delim, idx=idx, width=width, gs=gs, as_=as_, ts=ts, t_int=t_ns is not None,
+                      ms=MAG_UNITS[mu] if mag is not None else None,
+                      lines_before_data=int(skip_rows) + first_data, source=src)
+    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns, mag)
+
+
+def _numeric(row) -> bool:
+    """Whether every non-empty field of a CSV row is a number."""
+    try:
+        [float(v) for v in row if v.strip() != ""]
+        return True
+    except ValueError:
+        return False
+
+
+def _csv_lines(p, text, delimiter, skip_rows):
+    """The file's lines after ``skip_rows``, its data and header lines (no blanks or comments),
+    and the delimiter (given, or found from the first lines)."""
     if text is None:
         try:
             text = p.read_text(encoding="utf-8-sig", errors="strict")
@@ -386,77 +449,68 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
             delim = csv.Sniffer().sniff("\n".join(lines[:20]), delimiters=",;\t ").delimiter
         except csv.Error:
             delim = ","
+    return raw_lines, lines, delim
+
+
+def _csv_header(raw_lines, lines, delim):
+    """The column names (None without a header) and the first line's fields. A header may
+    also be written as a comment: "#timestamp [ns],w_RS_S_x [rad s^-1],..." (EuRoC)."""
     first = next(csv.reader([lines[0]], delimiter=delim, skipinitialspace=True))
-
-    def numeric(row):
-        try:
-            [float(v) for v in row if v.strip() != ""]
-            return True
-        except ValueError:
-            return False
-
-    header = None if numeric(first) else [c.strip() for c in first]
-    if header is None:  # a header written as a comment: "#timestamp [ns],w_RS_S_x [rad s^-1],..."
+    header = None if _numeric(first) else [c.strip() for c in first]
+    if header is None:
         hashed = [ln for ln in raw_lines if ln.lstrip().startswith("#") and delim in ln]
         if hashed:
             cand = next(csv.reader([hashed[-1].lstrip()[1:]], delimiter=delim, skipinitialspace=True))
-            if len(cand) == len(first) and not numeric(cand):
+            if len(cand) == len(first) and not _numeric(cand):
                 header = [c.strip() for c in cand]
-    body_lines = lines[1:] if header is not None and not numeric(first) else lines
-    if not body_lines:
-        raise InputError(f"{p}: a header but no data rows")
-    width = len(header) if header is not None else len(first)
-    data = None
+    return header, first
+
+
+def _csv_numbers(p, body_lines, delim, width):
+    """The data rows as an (N, width) float array (empty fields NaN): numpy's C parser when
+    the rows are regular, else a checking parser that drops a truncated last line (with a
+    warning) and names the first bad row. Also returns the parsed rows (None from the fast
+    path) and the lines kept."""
     if delim != " ":
-        # fast path (numpy's C parser); anything irregular falls back to the checking parser below
         try:
             data = np.loadtxt(io.StringIO("\n".join(body_lines)), delimiter=delim, ndmin=2, dtype=float)
-            if data.shape[1] != width:
-                data = None
+            if data.shape[1] == width:
+                return data, None, body_lines
         except ValueError:
-            data = None
-    body = None
-    if data is None:
-        body = list(csv.reader(io.StringIO("\n".join(body_lines)), delimiter=delim, skipinitialspace=True))
-        if len(body) == 1 and len(body[0]) < width:
-            raise InputError(f"{p}: no complete data rows: the only data line has {len(body[0])} of {width} fields "
-                             "(truncated file)")
-        if body and len(body[-1]) < width and all(len(r) == width for r in body[:-1]):
-            warnings.warn(f"{p}: the last line has {len(body[-1])} of {width} fields (a truncated file?); "
-                          "it was dropped", DcmimuWarning, stacklevel=3)
-            body = body[:-1]
-            body_lines = body_lines[:-1]
-        for i, r in enumerate(body):
-            if len(r) != width:
-                raise InputError(f"{p}: data row {i + 1} has {len(r)} fields, expected {width} "
-                                 "(truncated or malformed file)")
-        try:
-            data = np.array([[float(v) if v.strip() != "" else np.nan for v in r] for r in body])
-        except ValueError as exc:
-            bad = next((i for i, r in enumerate(body) if not numeric(r)), None)
-            hint = (f"; data row {bad + 1} is not numbers: if the lines above the header are not data, skip them "
-                    "with --skip-rows (Python: skip_rows=)" if bad is not None and bad < 5 else "")
-            raise InputError(f"{p}: non-numeric value in the data ({exc}){hint}") from None
-        if data.size == 0:
-            raise InputError(f"{p}: no complete data rows")
+            pass
+    body = list(csv.reader(io.StringIO("\n".join(body_lines)), delimiter=delim, skipinitialspace=True))
+    if len(body) == 1 and len(body[0]) < width:
+        raise InputError(f"{p}: no complete data rows: the only data line has {len(body[0])} of {width} fields "
+                         "(truncated file)")
+    if body and len(body[-1]) < width and all(len(r) == width for r in body[:-1]):
+        warnings.warn(f"{p}: the last line has {len(body[-1])} of {width} fields (a truncated file?); "
+                      "it was dropped", DcmimuWarning, stacklevel=4)
+        body = body[:-1]
+        body_lines = body_lines[:-1]
+    for i, r in enumerate(body):
+        if len(r) != width:
+            raise InputError(f"{p}: data row {i + 1} has {len(r)} fields, expected {width} "
+                             "(truncated or malformed file)")
+    try:
+        data = np.array([[float(v) if v.strip() != "" else np.nan for v in r] for r in body])
+    except ValueError as exc:
+        bad = next((i for i, r in enumerate(body) if not _numeric(r)), None)
+        hint = (f"; data row {bad + 1} is not numbers: if the lines above the header are not data, skip them "
+                "with --skip-rows (Python: skip_rows=)" if bad is not None and bad < 5 else "")
+        raise InputError(f"{p}: non-numeric value in the data ({exc}){hint}") from None
+    if data.size == 0:
+        raise InputError(f"{p}: no complete data rows")
+    return data, body, body_lines
 
-    idx = _map_columns(p, header, width, columns)
-    gu, g_hdr = _resolve_unit(p, "gyr", gyr_unit, header, [idx["gx"], idx["gy"], idx["gz"]], "--gyr-unit", "rad/s")
-    au, a_hdr = _resolve_unit(p, "acc", acc_unit, header, [idx["ax"], idx["ay"], idx["az"]], "--acc-unit", "m/s2")
-    tu, t_hdr = _resolve_unit(p, "t", time_unit, header, [idx["t"]] if "t" in idx else [], "--time-unit", "s")
-    gs, as_, ts = GYR_UNITS[gu], ACC_UNITS[au], TIME_UNITS[tu]
-    if "t" in idx and header is not None and time_unit is None and not t_hdr:
-        # a unit in the time column's name (t_ms, time_us, timestamp_ns) when --time-unit is not given
-        m = re.fullmatch(r"(?:t|time|timestamp|ts)_?(ms|us|ns)", header[idx["t"]].strip().lower())
-        if m:
-            ts = TIME_UNITS[m.group(1)]
-            t_hdr = True
-    from_header = [u for u, f in ((gu, g_hdr), (au, a_hdr)) if f] + ([f"time in {tu}"] if t_hdr and ts != 1.0 else [])
-    gyr = data[:, [idx["gx"], idx["gy"], idx["gz"]]] * gs
-    acc = data[:, [idx["ax"], idx["ay"], idx["az"]]] * as_
-    t = data[:, idx["t"]] * ts if "t" in idx else None
+
+def _csv_time(p, data, body, body_lines, delim, idx, ts):
+    """The time column in s (None without one), and integer ms/us/ns kept exactly as ns
+    (float64 cannot hold epoch ns); a missing value is an error, a step over 0.5 s a warning."""
+    if "t" not in idx:
+        return None, None
+    t = data[:, idx["t"]] * ts
     t_ns = None
-    if t is not None and ts < 1.0:  # integer ms/us/ns: keep them exactly (float64 cannot hold epoch ns)
+    if ts < 1.0:
         try:
             if body is not None:
                 raw = [int(r[idx["t"]].strip()) for r in body]
@@ -468,49 +522,29 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
         if raw is not None:
             t_ns = np.asarray(raw, dtype=np.int64) * np.int64(round(ts * 1e9))
             t = t_ns * 1e-9
-    temp = data[:, idx["temp"]] if "temp" in idx else None
-    if t is not None and not np.isfinite(t).all():
+    if not np.isfinite(t).all():
         i = int(np.flatnonzero(~np.isfinite(t))[0])
         raise InputError(f"{p}: time value missing in data row {i + 1}")
-    if t is not None and t.size > 1:
+    if t.size > 1:
         step = float(np.median(np.diff(t)))
         if step > 0.5:
             warnings.warn(f"{p}: timestamps step by {step:g} s (median), i.e. under 2 Hz; if the time "
-                          "column is in ms, us or ns say so (CLI: --time-unit)", UnitsWarning, stacklevel=3)
-    mag = None
-    if all(k in idx for k in ("mx", "my", "mz")):
-        mu, m_hdr = _resolve_unit(p, "mag", mag_unit, header, [idx["mx"], idx["my"], idx["mz"]], "--mag-unit", "uT")
-        mag = data[:, [idx["mx"], idx["my"], idx["mz"]]] * MAG_UNITS[mu]
-        if m_hdr:
-            from_header.append(f"magnetometer in {mu}")
-    elif mag_unit is not None:
-        raise InputError(f"{p}: mag_unit given (CLI: --mag-unit) but no magnetometer columns (mx, my, mz) found")
-    ref = mov = None
-    if all(k in idx for k in ("rw", "rx", "ry", "rz")):
-        ref = data[:, [idx["rw"], idx["rx"], idx["ry"], idx["rz"]]]
-        mov = np.nan_to_num(data[:, idx["movement"]]) != 0 if "movement" in idx else np.ones(len(data), bool)
-    if t is not None and t.size > 1:
-        dup = np.flatnonzero(np.diff(t) == 0) + 1
-        if dup.size:
-            warnings.warn(f"{p}: {dup.size} repeated timestamp(s), the first in data row {int(dup[0]) + 1}; "
-                          "the repeated rows were dropped", DcmimuWarning, stacklevel=3)
-            keep = np.ones(t.size, dtype=bool)
-            keep[dup] = False
-            gyr, acc, t = gyr[keep], acc[keep], t[keep]
-            t_ns = t_ns[keep] if t_ns is not None else None
-            temp = temp[keep] if temp is not None else None
-            ref = ref[keep] if ref is not None else None
-            mov = mov[keep] if mov is not None else None
-            mag = mag[keep] if mag is not None else None
-    src = str(p) + (f" (units from its header: {', '.join(from_header)})" if from_header else "")
-    if layout is not None:
-        first_data = next(i for i, ln in enumerate(raw_lines) if ln.strip() and not ln.lstrip().startswith("#")
-                          and (header is None or numeric(next(csv.reader([ln], delimiter=delim,
-                                                                          skipinitialspace=True)))))
-        layout.update(delim=delim, idx=idx, width=width, gs=gs, as_=as_, ts=ts, t_int=t_ns is not None,
-                      ms=MAG_UNITS[mu] if mag is not None else None,
-                      lines_before_data=int(skip_rows) + first_data, source=src)
-    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns, mag)
+                          "column is in ms, us or ns say so (CLI: --time-unit)", UnitsWarning, stacklevel=4)
+    return t, t_ns
+
+
+def _repeated_times(p, t):
+    """The rows to keep when some timestamps repeat (with a warning), else None."""
+    if t is None or t.size < 2:
+        return None
+    dup = np.flatnonzero(np.diff(t) == 0) + 1
+    if not dup.size:
+        return None
+    warnings.warn(f"{p}: {dup.size} repeated timestamp(s), the first in data row {int(dup[0]) + 1}; "
+                  "the repeated rows were dropped", DcmimuWarning, stacklevel=4)
+    keep = np.ones(t.size, dtype=bool)
+    keep[dup] = False
+    return keep
 
 
 def align_to_imu(t_imu: np.ndarray, t_mag: np.ndarray, mag: np.ndarray) -> np.ndarray:
