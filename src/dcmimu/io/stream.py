@@ -109,14 +109,8 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
 
     state = None
     writer = None
-    n = 0
-    t_first = t_last = None
-    sum_dt = sum_dt2 = 0.0
-    dts = []
-    counts = dict(skipped=0, predict_only=0, restarted=0)
-    mag_counts = None
+    tally = _Tally()
     mag_off = False
-    said: list[str] = []
     layout: dict = {}
     tmp = f"{output}.part"
     try:
@@ -126,30 +120,12 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
                 raise InputError(f"{path}: no time column found; give the sampling rate (CLI: --rate HZ)")
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", DcmimuWarning)
-                m = ch["mag"] if mag is not False and not mag_off else None
-                if mag and m is None:
-                    raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but the file has no "
-                                     "magnetometer columns (mx, my, mz)")
-                if m is not None and state is None and not mag:
-                    from dcmimu.heading import usable
-
-                    if not usable(m):  # a logger without a magnetometer, writing zeros in its columns
-                        warnings.warn(f"{path}: the magnetometer columns hold no usable sample at the start (all "
-                                      "zero or empty); the heading stays relative", DcmimuWarning, stacklevel=2)
-                        mag_off, m = True, None
-                if m is not None and mag_axes:
-                    from dcmimu.heading import parse_axes
-
-                    m = m @ parse_axes(mag_axes).T
+                m, mag_off = _chunk_magnetometer(path, ch["mag"], mag, mag_off, state is None, mag_axes)
                 res = estimate(ch["gyr"], ch["acc"], params=params, init=init, state=state, mag=m,
                                heading=heading if m is not None else None, **timing)
-            for w in caught:
-                m = str(w.message)
-                if m not in said:
-                    said.append(m)
+            tally.say(caught)
             state = res.state
-            k = len(res)
-            t_out = ch["t"] if rate is None else (n + np.arange(k)) / float(rate)
+            t_out = ch["t"] if rate is None else (tally.n + np.arange(len(res))) / float(rate)
             cols = result_columns(res, t_out, ch["t_ns"] if rate is None else None, frame, quat_order)
             # float32 text for the results (up to 9 significant digits, as the in-memory writer's 10 and
             # far finer than any attitude estimate), float64 for the time; half the formatting time
@@ -158,38 +134,86 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
             if writer is None:
                 writer = pc.CSVWriter(tmp, table.schema, write_options=pc.WriteOptions(quoting_style="none"))
             writer.write_table(table)
-            d = res.dt
-            sum_dt += float(d.sum())
-            sum_dt2 += float((d * d).sum())
-            dts.append(float(np.median(d)))
-            counts["skipped"] += len(res.skipped)
-            counts["predict_only"] += len(res.predict_only)
-            counts["restarted"] += len(res.restarted)
-            if res.mag_status is not None:
-                from dcmimu import heading as _h
-
-                mag_counts = mag_counts or dict(mag_samples=0, mag_disturbed=0, mag_hard_iron=0)
-                st = res.mag_status
-                mag_counts["mag_samples"] += int((st != _h.MAG_MISSING).sum())
-                mag_counts["mag_disturbed"] += int((st == _h.MAG_DISTURBED).sum())
-                mag_counts["mag_hard_iron"] += int((st == _h.MAG_HARD_IRON).sum())
-            t_first = float(t_out[0]) if t_first is None else t_first
-            t_last = float(t_out[-1])
-            n += k
+            tally.add(res, t_out)
             if progress is not None:
-                progress(n, None)
+                progress(tally.n, None)
     finally:
         if writer is not None:
             writer.close()
-    if n == 0:
+    if tally.n == 0:
         raise InputError(f"{path}: no samples")
     import os
 
     os.replace(tmp, output)
-    mean = sum_dt / n
-    std = math.sqrt(max(sum_dt2 / n - mean * mean, 0.0))
-    med = float(np.median(dts))
-    return dict(samples=n, duration_s=t_last - t_first, rate_hz=1.0 / med, jitter=std / med,
-                gyr_skipped=counts["skipped"], acc_missing=counts["predict_only"], restarted=counts["restarted"],
-                gyr_scale=None if state is None or params.gyr_scale is None else state.x[6:9].copy(),
-                warnings=said, **(mag_counts or {}))
+    return tally.summary(None if state is None or params.gyr_scale is None else state.x[6:9].copy())
+
+
+def _chunk_magnetometer(path, m, mag: Optional[bool], mag_off: bool, first: bool, mag_axes: Optional[str]):
+    """The magnetometer rows of one chunk to use (None: none) and whether it is off from now on:
+    refused when required and absent; off (with a warning) when the first chunk holds no
+    usable sample (a logger writing zeros); turned onto the IMU's axes with ``mag_axes``."""
+    m = m if mag is not False and not mag_off else None
+    if mag and m is None:
+        raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but the file has no "
+                         "magnetometer columns (mx, my, mz)")
+    if m is not None and first and not mag:
+        from dcmimu.heading import usable
+
+        if not usable(m):  # a logger without a magnetometer, writing zeros in its columns
+            warnings.warn(f"{path}: the magnetometer columns hold no usable sample at the start (all "
+                          "zero or empty); the heading stays relative", DcmimuWarning, stacklevel=3)
+            return None, True
+    if m is not None and mag_axes:
+        from dcmimu.heading import parse_axes
+
+        m = m @ parse_axes(mag_axes).T
+    return m, mag_off
+
+
+class _Tally:
+    """What :func:`run_csv` reports, summed over the chunks."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.t_first = self.t_last = None
+        self.sum_dt = self.sum_dt2 = 0.0
+        self.dts: list[float] = []
+        self.counts = dict(skipped=0, predict_only=0, restarted=0)
+        self.mag_counts: Optional[dict] = None
+        self.said: list[str] = []
+
+    def say(self, caught) -> None:
+        """Keep each warning's text once."""
+        for w in caught:
+            m = str(w.message)
+            if m not in self.said:
+                self.said.append(m)
+
+    def add(self, res, t_out) -> None:
+        d = res.dt
+        self.sum_dt += float(d.sum())
+        self.sum_dt2 += float((d * d).sum())
+        self.dts.append(float(np.median(d)))
+        self.counts["skipped"] += len(res.skipped)
+        self.counts["predict_only"] += len(res.predict_only)
+        self.counts["restarted"] += len(res.restarted)
+        if res.mag_status is not None:
+            from dcmimu import heading as _h
+
+            mc = self.mag_counts = self.mag_counts or dict(mag_samples=0, mag_disturbed=0, mag_hard_iron=0)
+            st = res.mag_status
+            mc["mag_samples"] += int((st != _h.MAG_MISSING).sum())
+            mc["mag_disturbed"] += int((st == _h.MAG_DISTURBED).sum())
+            mc["mag_hard_iron"] += int((st == _h.MAG_HARD_IRON).sum())
+        self.t_first = float(t_out[0]) if self.t_first is None else self.t_first
+        self.t_last = float(t_out[-1])
+        self.n += len(res)
+
+    def summary(self, gyr_scale) -> dict:
+        mean = self.sum_dt / self.n
+        std = math.sqrt(max(self.sum_dt2 / self.n - mean * mean, 0.0))
+        med = float(np.median(self.dts))
+        return dict(samples=self.n, duration_s=self.t_last - self.t_first, rate_hz=1.0 / med, jitter=std / med,
+                    gyr_skipped=self.counts["skipped"], acc_missing=self.counts["predict_only"],
+                    restarted=self.counts["restarted"], gyr_scale=gyr_scale, warnings=self.said,
+                    **(self.mag_counts or {}))
