@@ -812,6 +812,8 @@ def test_params_files_round_trip_and_old_layouts_load(tmp_path):
     assert Params.load(old) == Params(rest=Params().rest.replace(gate=3.0), bias_hold=None)
     with pytest.raises(InputError, match="now rest.gate"):  # the flat name says where it went
         Params().replace(rest_gate=3.0)
+    with pytest.raises(InputError, match=r"now lowpass.tau_s: Params\(lowpass=LowPass\(tau_s"):
+        Params(acc_lowpass_s=1.0)
     on = Params.paper().with_values({"lowpass.tau_s": 1.0})  # a group that is off is switched on
     assert on.lowpass == Params().lowpass.replace(tau_s=1.0) and on.rest is None
     with pytest.raises(InputError, match="off"):

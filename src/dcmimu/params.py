@@ -9,6 +9,7 @@ paper does not have as a small frozen group (:class:`LowPass`, :class:`SlowTurn`
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal, Optional
@@ -518,11 +519,6 @@ class Params:
     def replace(self, **changes: object) -> "Params":
         """A copy with some fields changed (validated); for a field of a group, replace the
         group: ``p.replace(rest=p.rest.replace(gate=3.0))``, or use :meth:`with_values`."""
-        for k in changes:
-            if k in LEGACY and k not in GROUPS:
-                g, f = LEGACY[k]
-                raise InputError(f"Params.{k} is now {g}.{f}: p.replace({g}=p.{g}.replace({f}=...)) "
-                                 f"or p.with_values({{'{g}.{f}': ...}})")
         return dataclasses.replace(self, **changes)
 
     # ---- fields by path ("q_dcm2", "rest.gate"): tuning, the kernel's packing, legacy files
@@ -648,6 +644,21 @@ class Params:
 
 
 _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Params) if f.name not in GROUPS)
+_dataclass_init = Params.__init__
+
+
+@functools.wraps(_dataclass_init)
+def _init(self, *args, **kwargs) -> None:
+    # a flat name of version 1 (Params(rest_gate=3.0), p.replace(rest_gate=3.0)) says where it went
+    for k in kwargs:
+        if k in LEGACY and k not in GROUPS:
+            g, f = LEGACY[k]
+            raise InputError(f"Params.{k} is now {g}.{f}: Params({g}={GROUPS[g].__name__}({f}=...)), "
+                             f"p.replace({g}=p.{g}.replace({f}=...)) or p.with_values({{'{g}.{f}': ...}})")
+    _dataclass_init(self, *args, **kwargs)
+
+
+Params.__init__ = _init
 
 
 def paths() -> list[str]:
