@@ -133,65 +133,23 @@ def process_file(path, output: Optional[str], options: Options = Options(),
     (units, timing) are collected in ``FileRun.warnings`` rather than printed.
     """
     from dcmimu.filter import estimate
-    from dcmimu.io import read, write_csv, write_parquet
+    from dcmimu.io import read
 
     try:
         params = Params.from_dict(dict(options.params))
     except (TypeError, ValueError) as exc:
         raise InputError(f"parameters: {exc}") from None
     if _streams(path, output, options, allow_stream):
-        from dcmimu.io import stream
-
-        import math
-
-        from dcmimu.heading import HeadingParams
-
-        read_kw = dict(columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
-                       acc_unit=options.acc_unit, time_unit=options.time_unit, delimiter=options.delimiter,
-                       skip_rows=options.skip_rows, mag_unit=options.mag_unit)
-        summ = stream.run_csv(path, output, params=params, init=options.init, rate=options.rate, frame=options.frame,
-                              quat_order=options.quat_order, read_kw=read_kw, progress=progress, mag=options.mag,
-                              heading=HeadingParams(declination=math.radians(options.declination_deg)),
-                              mag_axes=options.mag_axes)
-        return FileRun(None, None, summ.pop("warnings"), None, summ)
-    from dcmimu.heading import usable as _mag_usable
-
+        return _process_streamed(path, output, options, params, progress)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DcmimuWarning)
         rec = read(path, columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
                    acc_unit=options.acc_unit, time_unit=options.time_unit, rate=options.rate, topic=options.topic,
                    delimiter=options.delimiter, skip_rows=options.skip_rows, mag_unit=options.mag_unit)
-        gyr, acc, mag = rec.gyr, rec.acc, rec.mag
-        if options.mag is False:
-            mag = None
-        elif mag is not None and not options.mag and not _mag_usable(mag):
-            warnings.warn(f"{path}: the magnetometer columns hold no usable sample (all zero or empty); the "
-                          "heading stays relative", DcmimuWarning, stacklevel=2)
-            mag = None
-        elif options.mag and mag is not None and not _mag_usable(mag):
-            raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but its columns hold no "
-                             "usable sample (all zero or empty)")
-        elif options.mag and mag is None:
-            raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but this file has none (CSV: mx, my, mz "
-                             "columns; BROAD: imu_mag; ULog: vehicle_magnetometer or sensor_mag; ROS: one "
-                             "sensor_msgs/MagneticField topic)")
-        if options.calibration:
-            from dcmimu import calibration
-
-            cal = calibration.load(options.calibration)
-            temp = None
-            if rec.temperature is not None:
-                temp = calibration.smooth_temperature(rec.temperature)
-            elif cal.temperature_dependent:
-                raise InputError(f"{path}: no temperature column, but {options.calibration} depends on temperature; "
-                                 "log the IMU temperature (a temp column) or use a calibration without slopes")
-            gyr, acc = cal.apply(gyr, acc, temp)
-            if mag is not None and cal.mag is not None:  # in the magnetometer's own axes, as it was fitted
-                mag = cal.apply_mag(mag)
+        mag = _magnetometer(path, rec.mag, options)
+        gyr, acc, mag = _calibrated(path, rec, rec.gyr, rec.acc, mag, options)
         heading = None
         if mag is not None:
-            import math
-
             from dcmimu import heading as _h
 
             if options.mag_axes:
@@ -210,15 +168,80 @@ def process_file(path, output: Optional[str], options: Options = Options(),
             except ValueError:
                 err = None
         if output:
-            kw = dict(t=rec.t, t_ns=rec.t_ns if options.rate is None else None, frame=options.frame,
-                      quat_order=options.quat_order)
-            tmp = f"{output}.part"
-            if str(output).lower().endswith(".parquet"):
-                write_parquet(tmp, res, **kw)
-            else:
-                write_csv(tmp, res, **kw)
-            os.replace(tmp, output)  # never leave a half-written output behind
+            _write(output, res, rec, options)
     return FileRun(res, rec, [str(w.message) for w in caught], err, _summary(res, rec))
+
+
+def _process_streamed(path, output, options: Options, params: Params, progress) -> FileRun:
+    """A large CSV in chunks (:func:`dcmimu.io.stream.run_csv`): only the output file holds the rows."""
+    from dcmimu.heading import HeadingParams
+    from dcmimu.io import stream
+
+    read_kw = dict(columns=list(options.columns) if options.columns else None, gyr_unit=options.gyr_unit,
+                   acc_unit=options.acc_unit, time_unit=options.time_unit, delimiter=options.delimiter,
+                   skip_rows=options.skip_rows, mag_unit=options.mag_unit)
+    summ = stream.run_csv(path, output, params=params, init=options.init, rate=options.rate, frame=options.frame,
+                          quat_order=options.quat_order, read_kw=read_kw, progress=progress, mag=options.mag,
+                          heading=HeadingParams(declination=math.radians(options.declination_deg)),
+                          mag_axes=options.mag_axes)
+    return FileRun(None, None, summ.pop("warnings"), None, summ)
+
+
+def _magnetometer(path, mag: Optional[np.ndarray], options: Options) -> Optional[np.ndarray]:
+    """The magnetometer rows to use, or None: never with ``mag=False``; not when its columns hold
+    nothing usable (a warning; an error when one was required with ``mag=True``)."""
+    from dcmimu.heading import usable
+
+    if options.mag is False:
+        return None
+    if mag is None:
+        if options.mag:
+            raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but this file has none "
+                             "(CSV: mx, my, mz columns; BROAD: imu_mag; ULog: vehicle_magnetometer or sensor_mag; "
+                             "ROS: one sensor_msgs/MagneticField topic)")
+        return None
+    if not usable(mag):
+        if options.mag:
+            raise InputError(f"{path}: a magnetometer was required (mag=True; CLI: --mag), but its columns hold no "
+                             "usable sample (all zero or empty)")
+        warnings.warn(f"{path}: the magnetometer columns hold no usable sample (all zero or empty); the "
+                      "heading stays relative", DcmimuWarning, stacklevel=3)
+        return None
+    return mag
+
+
+def _calibrated(path, rec, gyr, acc, mag, options: Options):
+    """gyr, acc (and mag, in its own axes, as it was fitted) through ``options.calibration``."""
+    if not options.calibration:
+        return gyr, acc, mag
+    from dcmimu import calibration
+
+    cal = calibration.load(options.calibration)
+    temp = None
+    if rec.temperature is not None:
+        temp = calibration.smooth_temperature(rec.temperature)
+    elif cal.temperature_dependent:
+        raise InputError(f"{path}: no temperature column, but {options.calibration} depends on temperature; "
+                         "log the IMU temperature (a temp column) or use a calibration without slopes")
+    gyr, acc = cal.apply(gyr, acc, temp)
+    if mag is not None and cal.mag is not None:
+        mag = cal.apply_mag(mag)
+    return gyr, acc, mag
+
+
+def _write(output, res, rec, options: Options) -> None:
+    """The result table to ``output`` (Parquet for *.parquet, else CSV), through a .part file so
+    that a half-written output is never left behind."""
+    from dcmimu.io import write_csv, write_parquet
+
+    kw = dict(t=rec.t, t_ns=rec.t_ns if options.rate is None else None, frame=options.frame,
+              quat_order=options.quat_order)
+    tmp = f"{output}.part"
+    if str(output).lower().endswith(".parquet"):
+        write_parquet(tmp, res, **kw)
+    else:
+        write_csv(tmp, res, **kw)
+    os.replace(tmp, output)
 
 
 # ------------------------------------------------------------------------------------ many files
