@@ -315,23 +315,30 @@ def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
     gaps, heavy jitter, a rate no IMU logs at, a gyroscope stuck at its full scale."""
     msgs = []
     n = h.size
-    med = float(np.median(h))
-    if n > 2:
+    constant = n > 0 and h[0] == h[-1] and bool((h == h[0]).all())  # from a rate: no gaps, no jitter
+    med = float(h[0]) if constant else float(np.median(h))
+    if n > 2 and not constant:
         big = np.flatnonzero(h[1:] > max(10.0 * med, 0.5)) + 1
         if big.size:
             k = int(big[np.argmax(h[big])])
             msgs.append(f"{big.size} gap(s) in the timestamps, the longest {h[k]:.3g} s before sample {k + 1} "
                         f"(the median step is {med:.3g} s): the attitude is predicted across a gap, so the yaw "
                         "and tilt may jump there")
-        if 1.0 / med > 2e4:
-            msgs.append(f"the timestamps give {1.0 / med / 1e3:.0f} kHz, faster than IMUs log: is the time column "
-                        "in the unit you said (CLI: --time-unit)?")
+    if n > 2 and 1.0 / med > 2e4:
+        msgs.append(f"the timestamps give {1.0 / med / 1e3:.0f} kHz, faster than IMUs log: is the time column "
+                    "in the unit you said (CLI: --time-unit)?")
+    if n > 2 and not constant:
         jit = float(np.std(h[1:]) / med)
         if jit > 0.5:
             msgs.append(f"the sample period varies by {100 * jit:.0f} % (std/median): heavy timing jitter or "
                         "dropped samples; the filter uses each step's own period")
     with np.errstate(invalid="ignore"):
+        # the largest reading per axis, column by column (numpy's reduction along axis 0 of an
+        # (N, 3) array is ten times slower); fmax skips NaN, silently
+        tops = [np.fmax.reduce(np.abs(gyr[:, i])) if gyr.shape[0] >= 100 else 0.0 for i in range(3)]
         for i, ax in enumerate("xyz"):
+            if not tops[i] >= 4.0:  # no axis near any gyroscope's full scale (also all NaN)
+                continue
             col = np.abs(gyr[:, i])
             col = col[np.isfinite(col)]
             if col.size < 100:
@@ -409,7 +416,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     n = g.shape[0]
     for msg in check_units(g, a, params.g0):
         warnings.warn(msg, UnitsWarning, stacklevel=2)
-    if not np.isfinite(g).all(axis=1).any():
+    if not (np.isfinite(g[0]).all() or np.isfinite(g).all(axis=1).any()):  # the first row settles it mostly
         raise InputError("no gyroscope sample is finite: nothing to estimate from (is the gyroscope column empty?)")
     for msg in check_timing(h, g):
         warnings.warn(msg, TimingWarning, stacklevel=2)
