@@ -43,7 +43,8 @@ def variants() -> list[tuple[str, Params]]:
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),
-        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None)),
+        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None,
+                                                            sustained=None)),
         ("Params.paper()", Params.paper()),
     ]
 
