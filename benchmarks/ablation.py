@@ -53,6 +53,7 @@ def main() -> None:
         ("  no bias hold (bias_hold=None)", D.replace(bias_hold=None), 1),
         ("  hold without the bias-std fade", D.with_values({"bias_hold.bias_std": 0.0}), 1),
         ("  horizontal bias held in full (before)", D.with_values({"bias_hold.horizontal": 1.0}), 1),
+        ("  hold 1 - w throughout (open_above = 0, before)", D.with_values({"bias_hold.open_above": 0.0}), 1),
         ("  hold without the rate condition", D.with_values({"bias_hold.tilt_rate": 0.0}), 1),
         ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0)**2, bias_hold=None,
                                                              sustained=None), 1),

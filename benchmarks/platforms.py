@@ -39,6 +39,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  sustained: tolerance 0.1 m/s2", D.replace(sustained=D.sustained.replace(tol=0.1))),
         ("  horizontal bias held in full (before)", D.with_values({"bias_hold.horizontal": 1.0})),
         ("  horizontal bias held at 0.8", D.with_values({"bias_hold.horizontal": 0.8})),
+        ("  hold 1 - w throughout (open_above=0)", D.with_values({"bias_hold.open_above": 0.0})),
         ("  no bias hold (bias_hold=None)", D.replace(bias_hold=None)),
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),

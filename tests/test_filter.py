@@ -414,7 +414,10 @@ def test_lowpass_sensitivity_matches_finite_differences():
 def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
     """Started in motion with +5/-4/+6 deg/s of bias and a prior wide enough for it (20 deg/s,
     no hold): the coupled low-pass reaches a much smaller tilt error than the same filter
-    without the coupling, and learns the bias. The default (3 deg/s prior, hold) learns it too."""
+    without the coupling, and learns the bias. The default (3 deg/s prior, hold) learns it too,
+    to 0.4 deg/s (the hold opens while the accelerometer follows gravity, which took the
+    inclination here from 2.6-2.7 to 2.0-2.1 deg and the z bias's last error on seed 4 from
+    0.21 to 0.34 deg/s)."""
     from dcmimu.experiments.metrics import rmse
     from dcmimu.simulate import simulate
     bias = np.radians([5.0, -4.0, 6.0])
@@ -427,7 +430,8 @@ def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
     assert e_on < 0.8 and e_on < 0.6 * e_off
     assert np.max(np.abs(on.bias[-1] - bias)) < np.radians(0.1)
     default = estimate(s.gyr, s.acc, t=s.t)
-    assert np.max(np.abs(default.bias[-1] - bias)) < np.radians(0.3)
+    assert np.max(np.abs(default.bias[-1] - bias)) < np.radians(0.4)
+    assert rmse(default.quat, s.quat, s.movement).inclination < 2.3
 
 
 def test_bias_variance_rises_when_motion_resumes():

@@ -48,7 +48,7 @@ def test_every_configuration_slot_is_written_exactly_once():
         elif isinstance(v, str):
             other = {"yaw_method": "published", "prediction": "first_order"}[path]
             changed = Params().with_values({path: other})
-        elif path in ("bias_hold.fraction", "bias_hold.horizontal"):  # fractions in [0, 1]
+        elif path in ("bias_hold.fraction", "bias_hold.horizontal", "bias_hold.open_above"):  # in [0, 1]
             changed = Params().with_values({path: 0.5 * v})
         else:
             changed = Params().with_values({path: v * 1.5 + 0.1})

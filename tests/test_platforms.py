@@ -209,3 +209,18 @@ def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
     on = R.score(case, R.dcmimu_estimator(Params())(case)).yaw_change
     off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None))(case)).yaw_change
     assert on < 30.0 and off > 3.0 * on
+
+
+def test_the_hold_opens_when_the_accelerometer_clearly_follows_gravity():
+    """A handheld consumer part (the accelerometer follows gravity: w around 0.9): with the hold
+    open above w = 0.7 the offset is learnt faster and the inclination error falls by at least
+    8 % against a hold of 1 - w throughout (the mechanism removed); a vehicle's w stays far
+    below the ramp, so its result is the same to the last bit."""
+    sim = platform_recording("handheld", 100.0, "consumer", seed=0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.open_above": 0.0}))
+    assert _inclination_rmse(on, sim) < 0.92 * _inclination_rmse(off, sim)
+    veh = platform_recording("vehicle", 100.0, "industrial", seed=0, duration_s=60.0)
+    a = estimate(veh.gyr, veh.acc, t=veh.t)
+    b = estimate(veh.gyr, veh.acc, t=veh.t, params=Params().with_values({"bias_hold.open_above": 0.0}))
+    assert np.array_equal(a.quat, b.quat)

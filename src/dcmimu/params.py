@@ -303,6 +303,14 @@ class BiasHold(_Group):
         once the velocity stops growing), so it is learnt on, at 1 − 0.9 = a tenth of the
         speed: over ten times the averaging a vehicle's or a multirotor's accelerations
         average out, a bias does not. 1 = the whole correction held alike (before).
+    open_above : float
+        The follow weight w from which the hold is open (default 0.7); it is full at
+        open_above − 0.4 and ramps in between. w is an estimate over finite windows: a sensor
+        whose accelerometer follows gravity (a hand, a body: w 0.7–0.98 on average on BROAD and
+        the simulated handheld) still shows 1 − w of 0.02–0.3 from that estimate's own scatter
+        and from moderate tilt rates, not from acceleration; vehicles and multirotors show w of
+        0.02–0.06. The ramp sits in the gap between the two. 0 = the hold is 1 − w throughout
+        (before).
     follow_s : float
         Seconds (default 10), the averaging time of κ and D: longer than one manoeuvre, so that
         a turn or a tilt does not count as following by itself.
@@ -313,12 +321,13 @@ class BiasHold(_Group):
     bias_std: float = math.radians(1.0)
     follow_s: float = 10.0
     horizontal: float = 0.9
+    open_above: float = 0.7
 
     SWITCH: ClassVar[str] = "fraction"
     OFF: ClassVar[dict] = dict(fraction=0.0)
     POSITIVE: ClassVar[tuple] = ("fraction", "follow_s")
-    NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std", "horizontal")
-    RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0), "horizontal": (0.0, 1.0)}
+    NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std", "horizontal", "open_above")
+    RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0), "horizontal": (0.0, 1.0), "open_above": (0.0, 1.4)}
 
 
 @dataclass(frozen=True)

@@ -451,6 +451,8 @@ def _shift_by(st, S, d0, d1, d2):
 #: sensor noise and motor vibration move it, and the vibration of the gyroscope and of the
 #: accelerometer (one shaking) would correlate; over 20 ms vibration averages out of both.
 FOLLOW_WINDOW_S = 0.02
+#: Width of the ramp of the hold's opening in the follow weight w (see HOLD_OPEN).
+HOLD_RAMP = 0.4
 
 
 @njit(**_NB)
@@ -677,7 +679,12 @@ def _hold_fraction(st, cfg, nine):
     if sr > 0.0 and st[I_RESTSEEN] != 0.0:  # a rest has measured the bias: what is left uncertain
         vb = _bias_var(st, nine)
         fade = vb / (vb + sr * sr)
-    return cfg[C_HOLD] * (1.0 - _follow_weight(st, cfg)) * fade
+    w = _follow_weight(st, cfg)
+    u = 1.0 - w
+    top = cfg[C_HOLD_OPEN]
+    if top > 0.0:  # open once the accelerometer clearly follows: full at top - HOLD_RAMP, none at top
+        u *= min(1.0, max(0.0, (top - w) / HOLD_RAMP))
+    return cfg[C_HOLD] * u * fade
 
 
 @njit(**_NB)

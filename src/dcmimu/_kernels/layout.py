@@ -133,6 +133,8 @@ CONFIG = (
                                                 "following gravity by half, rad/s"),
     ("HOLD_BIAS_STD", "bias_hold.bias_std", VALUE, "bias std at which the hold has faded by half, rad/s; 0 = no fade"),
     ("FOLLOW_S", "bias_hold.follow_s", VALUE, "time constant of the statistics N and D, s"),
+    ("HOLD_OPEN", "bias_hold.open_above", VALUE, "follow weight from which the hold is open; full at "
+                                                  "open_above - 0.4; 0 = the hold is 1 - w throughout"),
     ("HOLD_HORIZONTAL", "bias_hold.horizontal", VALUE, "the part of the hold applied to the bias components across c "
                                                       "(horizontal); 1 = as along c"),
     ("SUSTAINED_R_S", "sustained.r_s", VALUE, "accelerometer variance per (m/s^2)^2 of sustained horizontal "
