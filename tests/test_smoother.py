@@ -38,7 +38,8 @@ def test_backward_pass_matches_plain_numpy_rts(sim, params):
     st = _initial_state(params)
     xm, Pm, Fr, xp, Pp = (np.empty((n, N)), np.empty((n, T)), np.empty((n, nf)), np.empty((n, N)), np.empty((n, T)))
     status = np.empty(n, dtype=np.int8)
-    _sm.forward(st, cfg, g, a, h, xm, Pm, Fr, xp, Pp, status)
+    hf = np.empty(n)
+    _sm.forward(st, cfg, g, a, h, xm, Pm, Fr, xp, Pp, hf, status)
     iu = np.triu_indices(N)
 
     def full(tri):
@@ -62,6 +63,10 @@ def test_backward_pass_matches_plain_numpy_rts(sim, params):
         C = Pk @ F.T @ np.linalg.inv(Pn)
         xs = xp[k] + C @ (xs - xm[k + 1])
         xs[:3] /= np.linalg.norm(xs[:3])
+        if hf[k] > 0:  # where the forward filter held the bias: the vertical component, and the scale
+            d = xs[3:6] - xp[k, 3:6]
+            xs[3:6] -= hf[k] * (d @ xs[:3]) * xs[:3]
+            xs[6:] -= hf[k] * (xs[6:] - xp[k, 6:])
         Ps = Pk + C @ (Ps - Pn) @ C.T
         out.append(xs)
     ref = np.array(out[::-1])
@@ -89,3 +94,18 @@ def test_smoother_for_the_paper_filter_too(sim):
     f = estimate(sim.gyr, sim.acc, t=sim.t, params=Params.paper())
     s = estimate(sim.gyr, sim.acc, t=sim.t, params=Params.paper(), smooth=True)
     assert rmse(s.quat, sim.quat, sim.movement).inclination < rmse(f.quat, sim.quat, sim.movement).inclination
+
+
+def test_smoother_holds_the_vertical_bias_where_the_filter_held_it():
+    """A vehicle in sustained turns (industrial part, 100 Hz): the forward filter's hold keeps
+    the turns out of the z bias; the backward pass holds it alike, so the smoothed yaw change
+    stays within 1.5x of the online one (without the smoother's hold it drifts 116 deg against
+    the online 16) and the smoothed inclination is no worse than the online."""
+    from dcmimu.experiments import recordings as R
+    from dcmimu.simulate.platforms import platform_recording
+
+    sim = platform_recording("vehicle", 100.0, "industrial", seed=0)
+    case = R.case_from_simulation("vehicle", sim)
+    on = R.score(case, R.dcmimu_estimator(Params())(case))
+    sm = R.score(case, R.dcmimu_estimator(Params(), smooth=True)(case))
+    assert sm.yaw_change < 1.5 * on.yaw_change and sm.inclination <= on.inclination

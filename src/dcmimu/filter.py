@@ -498,16 +498,22 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     Fr = np.empty((n, nf))
     xp = np.empty((n, N))
     Pp = np.empty((n, T))
+    hf = np.empty(n)
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
-        _sm.forward(st, cfg, g[s:e], a[s:e], h[s:e], xm[s:e], Pm[s:e], Fr[s:e], xp[s:e], Pp[s:e], status[s:e])
+        _sm.forward(st, cfg, g[s:e], a[s:e], h[s:e], xm[s:e], Pm[s:e], Fr[s:e], xp[s:e], Pp[s:e], hf[s:e],
+                    status[s:e])
         if progress is not None:
             progress(e // 2, n)
     xs = np.empty((n, N))
     pd = np.empty((n, N))
     Ps = np.empty((n if cov else 0, N, N))
-    _sm.backward(xm, Pm, Fr, xp, Pp, status, xs, pd, Ps)
+    # the smoother holds the bias about the vertical where the forward filter held it (else the
+    # backward pass takes a vehicle's turns for a z bias: 116 deg of yaw drift instead of 16 on
+    # the simulated industrial vehicle); not the horizontal components, which the smoothing of c
+    # leans on (held too, the shared Husky bag's smoothed inclination went 0.44 -> 0.82 deg)
+    _sm.backward(xm, Pm, Fr, xp, Pp, hf, 0.0, status, xs, pd, Ps)
     del xm, Pm, Fr, xp, Pp
     euler = np.empty((n, 3))
     q = np.empty((n, 4))

@@ -729,6 +729,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
         return
     if hold > 0.0:
         _hold_bias(st, nine, hold, cfg[C_HOLD_HORIZONTAL], K, M, y0, y1, y2)
+        st[I_HOLDF] = hold
 
 
 @njit(**_NB)
@@ -856,6 +857,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     filter.
     """
     st[I_NSTEP] += 1.0
+    st[I_HOLDF] = 0.0
     if not (abs(gx) < GYR_LIMIT and abs(gy) < GYR_LIMIT and abs(gz) < GYR_LIMIT):  # also NaN
         return _skip(st, h)
     h = h + st[I_PEND]

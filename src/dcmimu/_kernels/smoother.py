@@ -11,7 +11,10 @@ F = [[A, −[s]×, −[s]× diag(u)], [0, I, 0], [0, 0, I]]). The backward pass 
 after which c is normalised again. Yaw is then integrated forward once more from the
 smoothed bias, with the first row of R turned exactly and re-orthogonalised against the
 smoothed c (the "row" method), because the published yaw has no state to smooth.
-Memory: 66 float64 per sample for the forward records (147 with the scale-error states).
+Where the forward filter held the bias (its bias hold), the smoothed correction of the bias is
+held alike (:func:`_hold`), so that the backward pass does not learn from the future what the
+forward pass refused to learn from the past.
+Memory: 67 float64 per sample for the forward records (148 with the scale-error states).
 """
 
 from __future__ import annotations
@@ -47,8 +50,9 @@ def record_shapes(cfg) -> tuple[int, int, int]:
 
 
 @njit(**_NB)
-def forward(st, cfg, gyr, acc, dt, xm, Pm, Fr, xp, Pp, status):
-    """Run the filter and keep x⁻ (n,N), P⁻ (n,T), F records (n,12 or 15), x⁺ (n,N), P⁺ (n,T).
+def forward(st, cfg, gyr, acc, dt, xm, Pm, Fr, xp, Pp, hf, status):
+    """Run the filter and keep x⁻ (n,N), P⁻ (n,T), F records (n,12 or 15), x⁺ (n,N), P⁺ (n,T)
+    and the bias hold's fraction of each step (n,).
 
     N = 6 states (T = 21), or 9 with the scale-error states (T = 45); see record_shapes.
     """
@@ -68,11 +72,14 @@ def forward(st, cfg, gyr, acc, dt, xm, Pm, Fr, xp, Pp, status):
             Fr[k, i] = st[R + N + T + i]
         for i in range(T):
             Pp[k, i] = st[_k.I_P + i]
+        hf[k] = st[_k.I_HOLDF]
 
 
 @njit(**_NB)
-def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
-    """RTS recursion; writes xˢ (n,N), the diagonal of Pˢ (n,N) and, if Ps_out has n rows, Pˢ."""
+def backward(xm, Pm, Fr, xp, Pp, hf, hz, status, xs, Ps_diag, Ps_out):
+    """RTS recursion; writes xˢ (n,N), the diagonal of Pˢ (n,N) and, if Ps_out has n rows, Pˢ.
+    Where the forward filter held the bias (fraction hf[k], the components across c at hz of
+    it), the smoothed correction of the bias and scale states is held alike (:func:`_hold`)."""
     n = xm.shape[0]
     N = xm.shape[1]
     want = Ps_out.shape[0] > 0
@@ -119,12 +126,14 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
                 for j in range(3):
                     F[i, 6 + j] = F[i, 3 + j] * f[12 + j]
         # C = Pk F^T Pn^-1  <=>  C^T = Pn^-1 (F Pk)
-        C = _solve(Pn, F @ Pk).T
+        C = np.ascontiguousarray(_solve(Pn, F @ Pk).T)
         d = xs[k + 1] - xm[k + 1]
         x = xp[k] + C @ d
         L = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
         for i in range(3):
             x[i] /= L
+        if hf[k] > 0.0:
+            _hold(x, xp[k], hf[k], hz)
         Ps = Pk + C @ (Ps - Pn) @ C.T
         Ps = 0.5 * (Ps + Ps.T)
         for i in range(N):
@@ -132,6 +141,26 @@ def backward(xm, Pm, Fr, xp, Pp, status, xs, Ps_diag, Ps_out):
             Ps_diag[k, i] = Ps[i, i]
         if want:
             Ps_out[k] = Ps
+
+
+@njit(**_NB)
+def _hold(x, xf, f, hz):
+    """Take back the fraction f of the smoothed correction x - xf of the bias (rows 3-5: along
+    c in full, across it hz of that) and of the scale states (rows 6-8), as the forward step
+    did: what the accelerometer says about the bias where it did not follow gravity is no more
+    trusted from the future than from the past."""
+    c0 = x[0]
+    c1 = x[1]
+    c2 = x[2]
+    d0 = x[3] - xf[3]
+    d1 = x[4] - xf[4]
+    d2 = x[5] - xf[5]
+    a = (1.0 - hz) * (c0 * d0 + c1 * d1 + c2 * d2)  # |c| = 1
+    x[3] -= f * (hz * d0 + a * c0)
+    x[4] -= f * (hz * d1 + a * c1)
+    x[5] -= f * (hz * d2 + a * c2)
+    for i in range(6, x.shape[0]):
+        x[i] -= f * (x[i] - xf[i])
 
 
 @njit(**_NB)
