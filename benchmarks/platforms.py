@@ -18,9 +18,9 @@ deg/s.
 
 from __future__ import annotations
 
+import argparse
 import math
 import pathlib
-import sys
 
 import numpy as np
 
@@ -63,23 +63,22 @@ def broad_means(p: Params) -> str:
     return "BROAD incl {:.3f}, +7 cold {:.3f}, +2 moving {:.3f}, +7 moving {:.3f}".format(*m)
 
 
-def _option(name: str, default: tuple) -> tuple:
-    """A comma-separated list after ``name`` on the command line, or ``default``."""
-    if name in sys.argv:
-        k = sys.argv.index(name)
-        if k + 1 >= len(sys.argv):
-            sys.exit(f"{name} needs a comma-separated list, e.g. {name} 1,2,3")
-        try:
-            return tuple(float(v) for v in sys.argv[k + 1].split(","))
-        except ValueError:
-            sys.exit(f"{name}: expected numbers, got {sys.argv[k + 1]!r}")
-    return default
+def _numbers(text: str) -> tuple[float, ...]:
+    """A comma-separated list of numbers (argparse type)."""
+    try:
+        return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
 def main() -> None:
-    quick = "--quick" in sys.argv
-    rates = _option("--rates", (30.0, 100.0, 1000.0) if quick else (30.0, 50.0, 100.0, 200.0, 1000.0))
-    seeds = tuple(int(v) for v in _option("--seeds", (0,)))
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="30, 100 and 1000 Hz only")
+    ap.add_argument("--seeds", type=_numbers, default=(0,), help="simulated draws, e.g. 1,2,3 (default 0)")
+    ap.add_argument("--rates", type=_numbers, help="rates to simulate, Hz (default 30,50,100,200,1000)")
+    args = ap.parse_args()
+    rates = args.rates or ((30.0, 100.0, 1000.0) if args.quick else (30.0, 50.0, 100.0, 200.0, 1000.0))
+    seeds = tuple(int(v) for v in args.seeds)
     cases = []
     if (SHARED / "vehicles").is_dir():
         try:

@@ -533,7 +533,7 @@ class Params:
     # ---- fields by path ("q_dcm2", "rest.gate"): tuning, the kernel's packing, legacy files
     def value(self, path: str):
         """The value at ``path`` ("q_dcm2" or "group.field"); InputError if the group is off."""
-        if path not in paths():
+        if path not in _PATH_SET:
             raise InputError(f"{path!r} is not a field of Params; fields: {', '.join(paths())}")
         group, _, field = path.rpartition(".")
         if not group:
@@ -548,7 +548,7 @@ class Params:
         with its defaults first."""
         top, groups = {}, {}
         for path, v in values.items():
-            if path not in paths():
+            if path not in _PATH_SET:
                 raise InputError(f"{path!r} is not a field of Params; fields: {', '.join(paths())}")
             group, _, field = path.rpartition(".")
             if group:
@@ -676,6 +676,9 @@ def paths() -> list[str]:
     for name, cls in GROUPS.items():
         out += [f"{name}.{f.name}" for f in dataclasses.fields(cls)]
     return out
+
+
+_PATH_SET = frozenset(paths())
 
 
 #: The published filter. The option groups are off by construction; a new plain field must

@@ -634,19 +634,24 @@ def _hold_bias(st, nine, f, hz, K, M, y0, y1, y2):
 
 
 @njit(**_NB)
+def held_bias(c0, c1, c2, v0, v1, v2, hz):
+    """B v for a bias vector v: its component along c plus hz times its component across c,
+    B = c c^T/|c|^2 + hz (I - c c^T/|c|^2) (the bias hold's split; also the smoother's)."""
+    ic = 1.0 / (c0 * c0 + c1 * c1 + c2 * c2)
+    d = (1.0 - hz) * (c0 * v0 + c1 * v1 + c2 * v2) * ic
+    return hz * v0 + d * c0, hz * v1 + d * c1, hz * v2 + d * c2
+
+
+@njit(**_NB)
 def _project_hold_rows(st, K, M, hz):
-    """Replace the bias rows (3-5) of K and M, column by column, by B times them: their
-    component along c plus hz times the component across c."""
+    """Replace the bias rows (3-5) of K and M, column by column, by B times them
+    (:func:`held_bias`)."""
     c0 = st[I_C]
     c1 = st[I_C + 1]
     c2 = st[I_C + 2]
-    ic = 1.0 / (c0 * c0 + c1 * c1 + c2 * c2)
     for X in (K, M):
         for col in range(3):
-            d = (1.0 - hz) * (c0 * X[9 + col] + c1 * X[12 + col] + c2 * X[15 + col]) * ic
-            X[9 + col] = hz * X[9 + col] + d * c0
-            X[12 + col] = hz * X[12 + col] + d * c1
-            X[15 + col] = hz * X[15 + col] + d * c2
+            X[9 + col], X[12 + col], X[15 + col] = held_bias(c0, c1, c2, X[9 + col], X[12 + col], X[15 + col], hz)
 
 
 @njit(**_NB)

@@ -149,16 +149,10 @@ def _hold(x, xf, f, hz):
     c in full, across it hz of that) and of the scale states (rows 6-8), as the forward step
     did: what the accelerometer says about the bias where it did not follow gravity is no more
     trusted from the future than from the past."""
-    c0 = x[0]
-    c1 = x[1]
-    c2 = x[2]
-    d0 = x[3] - xf[3]
-    d1 = x[4] - xf[4]
-    d2 = x[5] - xf[5]
-    a = (1.0 - hz) * (c0 * d0 + c1 * d1 + c2 * d2)  # |c| = 1
-    x[3] -= f * (hz * d0 + a * c0)
-    x[4] -= f * (hz * d1 + a * c1)
-    x[5] -= f * (hz * d2 + a * c2)
+    b0, b1, b2 = _k.held_bias(x[0], x[1], x[2], x[3] - xf[3], x[4] - xf[4], x[5] - xf[5], hz)
+    x[3] -= f * b0
+    x[4] -= f * b1
+    x[5] -= f * b2
     for i in range(6, x.shape[0]):
         x[i] -= f * (x[i] - xf[i])
 
