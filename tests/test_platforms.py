@@ -162,14 +162,27 @@ def test_horizontal_bias_is_learnt_slowly_while_the_vertical_one_is_held(platfor
     """Consumer part (offsets up to 5 deg/s, no rest to measure them): the hold lets a tenth of
     the correction of the horizontal bias components through (they tilt the estimate, and the
     accelerometer shows that tilt over time), so the inclination error falls by at least a
-    quarter and the bias error shrinks against holding every component alike (the mechanism
+    quarter and the error of those components (mean after the first 10 s: 1.0-1.3 against
+    2.0-2.8 deg/s) by at least a third against holding every component alike (the mechanism
     removed); the vertical component stays held, so the shared robot bags' |b_z| bound holds
-    (test_recordings)."""
+    (test_recordings). (The largest error is the vertical offset's own size either way: no
+    reference tells a bias about gravity on these platforms.)"""
     sim = platform_recording(platform, 100.0, "consumer", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
     alike = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.horizontal": 1.0}))
     assert _inclination_rmse(on, sim) < 0.75 * _inclination_rmse(alike, sim)
-    assert _bias_error_after(on, sim, 10.0) < _bias_error_after(alike, sim, 10.0)
+    assert _horizontal_bias_error(on, sim, 10.0) < 0.67 * _horizontal_bias_error(alike, sim, 10.0)
+
+
+def _horizontal_bias_error(res, sim, after_s):
+    """Mean |bias error| across the true gravity direction after ``after_s`` (deg/s)."""
+    from dcmimu.orientation import dcm_from_quat
+
+    late = sim.t >= after_s
+    c = dcm_from_quat(sim.quat[late])
+    e = res.bias[late] - sim.gyr_bias_true[late]
+    e -= (e * c).sum(axis=1, keepdims=True) * c
+    return float(np.degrees(np.linalg.norm(e, axis=1)).mean())
 
 
 VEHICLES = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "vehicles"
@@ -214,13 +227,34 @@ def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
 def test_the_hold_opens_when_the_accelerometer_clearly_follows_gravity():
     """A handheld consumer part (the accelerometer follows gravity: w around 0.9): with the hold
     open above w = 0.7 the offset is learnt faster and the inclination error falls by at least
-    8 % against a hold of 1 - w throughout (the mechanism removed); a vehicle's w stays far
+    4 % (1.30 against 1.38 deg) against a hold of 1 - w throughout (the mechanism removed); a vehicle's w stays far
     below the ramp, so its result is the same to the last bit."""
     sim = platform_recording("handheld", 100.0, "consumer", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
     off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.open_above": 0.0}))
-    assert _inclination_rmse(on, sim) < 0.92 * _inclination_rmse(off, sim)
+    assert _inclination_rmse(on, sim) < 0.96 * _inclination_rmse(off, sim)
     veh = platform_recording("vehicle", 100.0, "industrial", seed=0, duration_s=60.0)
     a = estimate(veh.gyr, veh.acc, t=veh.t)
     b = estimate(veh.gyr, veh.acc, t=veh.t, params=Params().with_values({"bias_hold.open_above": 0.0}))
     assert np.array_equal(a.quat, b.quat)
+
+
+@pytest.mark.parametrize("rate", [30.0, 1000.0])
+def test_the_follow_weight_is_meaningful_from_the_first_windows(rate):
+    """A handheld part picked up already in motion (the recording starts 5 s into the
+    simulated handheld's turning): the follow statistics are averages normalised by the weight
+    of the windows seen so far, so the hold opens within the first second; averaged from
+    zero (the weight left out) D is underestimated for the first follow_s seconds and the hold
+    stays mostly shut for about two (mean hold fraction over the first 2 s: 0.1 against 0.35)."""
+    from dcmimu import DCMIMU
+    from dcmimu._kernels import layout as L
+
+    sim = platform_recording("handheld", rate, "consumer", seed=0, duration_s=30.0)
+    s0 = int(5 * rate)
+    f = DCMIMU()
+    held = []
+    for k in range(s0, s0 + int(2 * rate)):
+        f.update(np.ascontiguousarray(sim.gyr[k]), np.ascontiguousarray(sim.acc[k]), float(sim.dt[k]))
+        held.append(f._st[L.I_HOLDF])
+    assert np.mean(held) < 0.15
+    assert np.mean(held[int(rate):]) < 0.05

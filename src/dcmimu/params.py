@@ -313,7 +313,8 @@ class BiasHold(_Group):
         (before).
     follow_s : float
         Seconds (default 10), the averaging time of κ and D: longer than one manoeuvre, so that
-        a turn or a tilt does not count as following by itself.
+        a turn or a tilt does not count as following by itself. The averages are normalised by
+        the weight of the data seen so far, so w is meaningful from the first windows on.
     """
 
     fraction: float = 1.0

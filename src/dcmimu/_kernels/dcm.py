@@ -460,7 +460,8 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     """Low-passed statistics of how the accelerometer direction moves, per window of at least
     FOLLOW_WINDOW_S: D = |p|^2 / T^2 and N = (d . p) / T^2, with d the direction's measured
     change over the window (duration T) and p the change the gyroscope predicts for a
-    direction fixed in the world (its start direction turned by every step's A)."""
+    direction fixed in the world (its start direction turned by every step's A); averages over
+    the windows so far, the older ones forgotten with time constant follow_s."""
     n = math.sqrt(ax * ax + ay * ay + az * az)
     if not n > 0.0:
         return
@@ -490,7 +491,12 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     p0 = w0 - v0
     p1 = w1 - v1
     p2 = w2 - v2
-    k = 1.0 - math.exp(-T / cfg[C_FOLLOW_S])  # once per window
+    # once per window; normalised by the weight of the data seen so far, as the accelerometer
+    # low-pass is, so that w means the same after the first windows as after minutes (else D
+    # starts at zero and the hold stays shut for the first follow_s seconds of every recording)
+    k = 1.0 - math.exp(-T / cfg[C_FOLLOW_S])
+    st[I_FOLW] += k * (1.0 - st[I_FOLW])
+    k /= st[I_FOLW]
     it2 = 1.0 / (T * T)
     st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * it2 - st[I_TILT2])
     st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * it2 - st[I_KAPN])

@@ -58,6 +58,7 @@ STATE = (
     ("FOLT", 1, "time since the window began, s"),
     ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the accelerometer direction "
                  "(per window), (rad/s)^2"),
+    ("FOLW", 1, "weight of the data in TILT2 and KAPN: 1 - exp(-t / follow_s) after t seconds of windows"),
     ("HOLDF", 1, "the hold fraction f applied in the latest step, 0 = none (the smoother holds alike)"),
     ("KAPN", 1, "N: low-passed product of that predicted rate and the measured one, (rad/s)^2"),
     # rest detection
