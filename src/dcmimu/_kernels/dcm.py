@@ -296,20 +296,21 @@ def _predict(st, cfg, gx, gy, gz, h, nine):
     if nine:
         _ekf.predict_cov9(P, A[0], A[1], A[2], A[3], A[4], A[5], A[6], A[7], A[8],
                           s0, s1, s2, u0, u1, u2, qd, qb, qk)
-    _put3(st, I_PC, pc0, pc1, pc2)
-    _put3(st, I_U, u0, u1, u2)
-    _put3(st, I_WR, w0, w1, w2)
-    _put3(st, I_S, s0, s1, s2)
-    _put3(st, I_C, c0, c1, c2)
+    _put3(st[I_PC:I_PC + 3], pc0, pc1, pc2)
+    _put3(st[I_U:I_U + 3], u0, u1, u2)
+    _put3(st[I_WR:I_WR + 3], w0, w1, w2)
+    _put3(st[I_S:I_S + 3], s0, s1, s2)
+    _put3(st[I_C:I_C + 3], c0, c1, c2)
     for i in range(9):
         st[I_A + i] = A[i]
 
 
 @njit(**_NB)
-def _put3(st, at, v0, v1, v2):
-    st[at] = v0
-    st[at + 1] = v1
-    st[at + 2] = v2
+def _put3(v, v0, v1, v2):
+    """v[0:3] = v0, v1, v2 (v a 3-slot view of st: one compiled version for every slot)."""
+    v[0] = v0
+    v[1] = v1
+    v[2] = v2
 
 
 @njit(**_NB)
@@ -472,8 +473,8 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     v1 = st[I_APREV + 1]
     v2 = st[I_APREV + 2]
     if v0 == 0.0 and v1 == 0.0 and v2 == 0.0:  # the first sample starts the first window
-        _put3(st, I_APREV, u0, u1, u2)
-        _put3(st, I_ACAR, u0, u1, u2)
+        _put3(st[I_APREV:I_APREV + 3], u0, u1, u2)
+        _put3(st[I_ACAR:I_ACAR + 3], u0, u1, u2)
         st[I_FOLT] = 0.0
         return
     A = st[I_A:I_A + 9]
@@ -485,7 +486,7 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     w2 = A[6] * c0 + A[7] * c1 + A[8] * c2
     T = st[I_FOLT] + h
     if T < FOLLOW_WINDOW_S:
-        _put3(st, I_ACAR, w0, w1, w2)
+        _put3(st[I_ACAR:I_ACAR + 3], w0, w1, w2)
         st[I_FOLT] = T
         return
     p0 = w0 - v0
@@ -500,8 +501,8 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     it2 = 1.0 / (T * T)
     st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * it2 - st[I_TILT2])
     st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * it2 - st[I_KAPN])
-    _put3(st, I_APREV, u0, u1, u2)
-    _put3(st, I_ACAR, u0, u1, u2)
+    _put3(st[I_APREV:I_APREV + 3], u0, u1, u2)
+    _put3(st[I_ACAR:I_ACAR + 3], u0, u1, u2)
     st[I_FOLT] = 0.0
 
 
@@ -541,11 +542,11 @@ def _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest):
                 if nine:
                     for i in range(9):
                         st[I_SK + i] *= 1.0 - k
-        _put3(st, I_M, m0, m1, m2)
+        _put3(st[I_M:I_M + 3], m0, m1, m2)
     if raw_at_rest and acc_ok:
-        _put3(st, I_Z, ax, ay, az)
+        _put3(st[I_Z:I_Z + 3], ax, ay, az)
     else:
-        _put3(st, I_Z, m0, m1, m2)
+        _put3(st[I_Z:I_Z + 3], m0, m1, m2)
 
 
 @njit(**_NB)
@@ -797,16 +798,16 @@ def _project(st, nine, updated, ax, ay, az, g0):
     u0 = c0 / L
     u1 = c1 / L
     u2 = c2 / L
-    _put3(st, I_C, u0, u1, u2)
+    _put3(st[I_C:I_C + 3], u0, u1, u2)
     P = st[I_P:I_P + T9]
     if nine:
         _ekf.project_cov9(P, u0, u1, u2, L)
     else:
         _ekf.project_cov(P, u0, u1, u2, L)
     if updated:
-        _put3(st, I_ACC, ax - g0 * u0, ay - g0 * u1, az - g0 * u2)
+        _put3(st[I_ACC:I_ACC + 3], ax - g0 * u0, ay - g0 * u1, az - g0 * u2)
     else:
-        _put3(st, I_ACC, np.nan, np.nan, np.nan)
+        _put3(st[I_ACC:I_ACC + 3], np.nan, np.nan, np.nan)
 
 
 @njit(**_NB)
@@ -852,7 +853,7 @@ def _skip(st, h):
     """A sample without a finite gyroscope reading: nothing changes, h is carried over."""
     st[I_PEND] += h
     st[I_SKIP] += 1.0
-    _put3(st, I_ACC, np.nan, np.nan, np.nan)
+    _put3(st[I_ACC:I_ACC + 3], np.nan, np.nan, np.nan)
     return STATUS_SKIPPED
 
 
