@@ -34,17 +34,18 @@ def variants() -> list[tuple[str, Params]]:
     D = Params()
     return [
         ("Params() (default)", D),
+        ("  no slow-innovation R (slow_innovation=None)", D.replace(slow_innovation=None)),
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
         ("  sustained: tolerance 0.1 m/s2", D.replace(sustained=D.sustained.replace(tol=0.1))),
         ("  horizontal bias held in full (before)", D.with_values({"bias_hold.horizontal": 1.0})),
         ("  horizontal bias held at 0.8", D.with_values({"bias_hold.horizontal": 0.8})),
         ("  hold 1 - w throughout (open_above=0)", D.with_values({"bias_hold.open_above": 0.0})),
-        ("  no bias hold (bias_hold=None)", D.replace(bias_hold=None)),
+        ("  no bias hold (nor slow-innovation R)", D.replace(bias_hold=None, slow_innovation=None)),
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),
-        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None,
+        ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None, slow_innovation=None,
                                                             sustained=None)),
         ("Params.paper()", Params.paper()),
     ]

@@ -422,7 +422,7 @@ def test_coupled_lowpass_learns_a_large_bias_in_motion(seed):
     from dcmimu.simulate import simulate
     bias = np.radians([5.0, -4.0, 6.0])
     s = simulate(60, 200.0, motion="mixed", seed=seed, rest_s=0.0, gyr_bias=bias)
-    wide = Params(p_bias2_init=np.radians(20.0) ** 2, bias_hold=None)
+    wide = Params(p_bias2_init=np.radians(20.0) ** 2, bias_hold=None, slow_innovation=None)
     on = estimate(s.gyr, s.acc, t=s.t, params=wide)
     off = estimate(s.gyr, s.acc, t=s.t, params=wide.with_values({"lowpass.bias_coupling": False}))
     e_on = rmse(on.quat, s.quat, s.movement).inclination
@@ -757,7 +757,7 @@ def test_still_variance_slows_corrections_only_when_turning_slowly(scale_std):
 def test_still_variance_fades_while_the_bias_is_unknown():
     """With the bias uncertain by 20 deg/s (cold start) the extra variance is faded out: the
     correction is as fast as without it; not faded (slow_turn.bias_std = 0) it is slower."""
-    cold = Params(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None)
+    cold = Params(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None, slow_innovation=None)
     flat = _tilt_decay(cold.replace(slow_turn=None), 0.05, n=400)
     assert abs(_tilt_decay(cold, 0.05, n=400) - flat) < 0.05 * flat
     assert _tilt_decay(cold.with_values({"slow_turn.bias_std": 0.0}), 0.05, n=400) > 2.0 * flat
@@ -813,7 +813,7 @@ def test_params_files_round_trip_and_old_layouts_load(tmp_path):
     old.write_text(json.dumps({"acc_lowpass_s": 0.0, "rest_gyr_thresh": 0.0, "gyr_scale_std": 0.0, "rest_gate": 3.0}))
     assert Params.load(old) == Params(lowpass=None, rest=None, motion_bias=None, gyr_scale=None)
     old.write_text(json.dumps({"rest_gate": 3.0, "bias_hold": 0.0}))
-    assert Params.load(old) == Params(rest=Params().rest.replace(gate=3.0), bias_hold=None)
+    assert Params.load(old) == Params(rest=Params().rest.replace(gate=3.0), bias_hold=None, slow_innovation=None)
     with pytest.raises(InputError, match="now rest.gate"):  # the flat name says where it went
         Params().replace(rest_gate=3.0)
     with pytest.raises(InputError, match=r"now lowpass.tau_s: Params\(lowpass=LowPass\(tau_s"):

@@ -66,12 +66,13 @@ def test_the_snapshot_sees_every_stage(golden):
     # the bias is learnt from a cold start to within 0.35 deg/s of the simulated one (the run ends
     # in motion, where the bias hold slows learning)
     assert np.abs(res.bias[-1] - np.radians([1.5, -0.8, 2.0])).max() < np.radians(0.35)
-    # the vehicle: its sustained turns pass through the sustained-acceleration variance and the
-    # bias hold (without either the outputs differ well beyond the tolerance)
+    # the vehicle: its sustained turns pass through the sustained-acceleration variance, the
+    # bias hold and the slow-innovation variance (without any of them the outputs differ well
+    # beyond the tolerance)
     g, a, d = golden["veh_in/gyr"], golden["veh_in/acc"], golden["veh_in/dt"]
     q = estimate(g, a, dt=d, params=Params()).quat
-    for off in ("sustained", "bias_hold"):
-        assert np.abs(estimate(g, a, dt=d, params=Params().replace(**{off: None})).quat - q).max() > 1e-3, off
+    for off in ({"sustained": None}, {"bias_hold": None, "slow_innovation": None}, {"slow_innovation": None}):
+        assert np.abs(estimate(g, a, dt=d, params=Params().replace(**off)).quat - q).max() > 1e-3, off
 
 
 @pytest.fixture(scope="module")

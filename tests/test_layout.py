@@ -62,8 +62,9 @@ def test_every_configuration_slot_is_written_exactly_once():
 
 def test_a_group_that_is_off_packs_its_off_values():
     """None = off: the kernel sees the switch values of <Group>.OFF, whatever else."""
+    needs_it = {"rest": "motion_bias", "bias_hold": "slow_innovation"}  # groups refused without it
     for name, cls in P.GROUPS.items():
-        cfg = Params().replace(**{name: None, **({"motion_bias": None} if name == "rest" else {})}).to_array()
+        cfg = Params().replace(**{name: None, **({needs_it[name]: None} if name in needs_it else {})}).to_array()
         for field, v in cls.OFF.items():
             slot = next(k for k, row in enumerate(L.CONFIG) if row[1] == f"{name}.{field}")
             assert cfg[slot] == float(v), (name, field)

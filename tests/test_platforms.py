@@ -82,12 +82,13 @@ def _bias_error_after(res, sim, after_s):
 def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound, factor):
     """Industrial part (offsets within 0.2 deg/s) on a vehicle in sustained 2-5 m/s^2 turns, or a
     multirotor in aggressive flight: with the hold the bias error stays below ``bound``; without
-    it (the mechanism removed, all else equal) it is at least ``factor`` times larger (the
+    it (the mechanism removed, and the slow-innovation variance that reads its statistics) it
+    is at least ``factor`` times larger (the
     vertical axis runs to 7-18 deg/s: the bias that stops the turn; on the vehicle the
     sustained-acceleration variance already keeps part of the turn out, hence 2)."""
     sim = platform_recording(platform, rate, "industrial", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
-    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=None))
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=None, slow_innovation=None))
     e_on, e_off = _bias_error_after(on, sim, 10.0), _bias_error_after(off, sim, 10.0)
     assert e_on < bound and e_off > factor * e_on
 
@@ -220,7 +221,7 @@ def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
     sim = platform_recording("vehicle", 100.0, "industrial", seed=0)
     case = R.case_from_simulation("vehicle", sim)
     on = R.score(case, R.dcmimu_estimator(Params())(case)).yaw_change
-    off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None))(case)).yaw_change
+    off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None, slow_innovation=None))(case)).yaw_change
     assert on < 30.0 and off > 3.0 * on
 
 
@@ -258,3 +259,40 @@ def test_the_follow_weight_is_meaningful_from_the_first_windows(rate):
         held.append(f._st[L.I_HOLDF])
     assert np.mean(held) < 0.15
     assert np.mean(held[int(rate):]) < 0.05
+
+
+@pytest.mark.parametrize("rate", [30.0, 100.0, 1000.0])
+def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
+    """Industrial multirotor (its accelerometer reads the thrust along body z: it does not
+    follow gravity, u about 0.95): the variance of the slow innovation raises R while it tilts,
+    so the inclination error stays below VQF 2.1.2's 3.33-3.35 deg there (measured 3.06-3.23);
+    without it (the mechanism removed) it is 4.2-4.3 deg."""
+    sim = platform_recording("multirotor", rate, "industrial", seed=0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(slow_innovation=None))
+    assert _inclination_rmse(on, sim) < 3.3 < 4.0 < _inclination_rmse(off, sim)
+
+
+def test_slow_innovation_stays_out_where_the_accelerometer_follows_gravity():
+    """A handheld part (kappa about 1): the innovation there is the estimate's own error, and
+    the term adds (almost) nothing, so reading it as acceleration cannot lock a tilt error in
+    (the paper's r_a2 trap): the simulated handheld moves by less than 1 %, and BROAD-like
+    motion with a 4 deg/s bias learnt from motion is not slowed (within 2 %)."""
+    sim = platform_recording("handheld", 100.0, "consumer", seed=0)
+    on = _inclination_rmse(estimate(sim.gyr, sim.acc, t=sim.t), sim)
+    off = _inclination_rmse(estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(slow_innovation=None)), sim)
+    assert abs(on - off) < 0.01 * off
+    biased = sim.with_gyr_bias(np.radians([4.0, -4.0, 2.0]))
+    late = slice(int(5 * 100.0), None)  # from the first moving sample on, as BROAD's from-motion test
+    g, a, t = biased.gyr[late], biased.acc[late], biased.t[late]
+    from dcmimu.experiments.metrics import rmse
+
+    on = rmse(estimate(g, a, t=t).quat, biased.quat[late]).inclination
+    off = rmse(estimate(g, a, t=t, params=Params().replace(slow_innovation=None)).quat, biased.quat[late]).inclination
+    assert on < 1.02 * off
+
+
+def test_slow_innovation_needs_the_hold_statistics():
+    with pytest.raises(InputError, match="slow_innovation=None"):
+        Params(bias_hold=None)
+    assert Params(bias_hold=None, slow_innovation=None).slow_innovation is None

@@ -369,9 +369,48 @@ class Sustained(_Group):
     NON_NEGATIVE: ClassVar[tuple] = ("tol",)
 
 
+@dataclass(frozen=True)
+class SlowInnovation(_Group):
+    """More accelerometer variance while the accelerometer does not follow gravity and the
+    update's innovation varies slowly (paper: none; needs ``bias_hold``, whose follow
+    statistics it reads).
+
+    A multirotor's accelerometer reads its thrust, along the body's z axis at any tilt; a
+    vehicle in a turn reads its centripetal acceleration, fixed in the body. Where the
+    accelerometer direction does not move as the gyroscope turns gravity (the follow weight
+    of :class:`BiasHold`: u = (1 − κ)·D/(D + tilt_rate²) near 1), the innovation
+    y = z/g0 − c of the update is acceleration, not the estimate's error. What of it the
+    low-pass leaves at 0.1–1 Hz (a multirotor's tilting, a vehicle's loops) moves the
+    estimate: smoothed again over ``smooth_s`` (faster motion, BROAD's fast hand translation,
+    averages out of it), its variance v about its mean over ``tau_s`` raises R by
+    ``r_s``·v·u. Where the accelerometer follows gravity (a hand, a body: κ ≈ 1) nothing is
+    added: there the innovation is the estimate's own error (a wrong bias tilts it), and
+    reading it as acceleration would lock the error in, the trap of the paper's r_a2.
+
+    Attributes
+    ----------
+    r_s : float
+        Seconds (default 3): variance (g0² units, as a density) per unit of v, about how long
+        such an acceleration lasts.
+    smooth_s : float
+        Time constant of the low-pass of the innovation, s (default 1.5).
+    tau_s : float
+        Time constant of its mean and variance, s (default 3).
+    """
+
+    r_s: float = 3.0
+    smooth_s: float = 1.5
+    tau_s: float = 3.0
+
+    SWITCH: ClassVar[str] = "r_s"
+    OFF: ClassVar[dict] = dict(r_s=0.0)
+    POSITIVE: ClassVar[tuple] = ("r_s", "smooth_s", "tau_s")
+
+
 #: The option groups: Params field -> group class.
 GROUPS: dict[str, type] = dict(lowpass=LowPass, slow_turn=SlowTurn, sustained=Sustained, rest=Rest,
-                               motion_bias=MotionBias, gyr_scale=GyrScale, bias_hold=BiasHold)
+                               motion_bias=MotionBias, gyr_scale=GyrScale, bias_hold=BiasHold,
+                               slow_innovation=SlowInnovation)
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
 NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init")
@@ -464,6 +503,9 @@ class Params:
         The gyroscope scale-error states (the 9-state filter); None = the 6-state filter.
     bias_hold : BiasHold or None
         Hold the bias while the accelerometer does not follow gravity.
+    slow_innovation : SlowInnovation or None
+        More accelerometer variance while the accelerometer does not follow gravity and the
+        innovation varies slowly (needs ``bias_hold``).
     """
 
     g0: float = 9.8189
@@ -489,6 +531,7 @@ class Params:
     motion_bias: Optional[MotionBias] = MotionBias()
     gyr_scale: Optional[GyrScale] = GyrScale()
     bias_hold: Optional[BiasHold] = BiasHold()
+    slow_innovation: Optional[SlowInnovation] = SlowInnovation()
 
     def __post_init__(self) -> None:
         try:
@@ -515,6 +558,9 @@ class Params:
         if self.motion_bias is not None and self.rest is None:
             raise InputError("Params.motion_bias needs rest detection (Params.rest); with rest=None "
                              "set motion_bias=None too")
+        if self.slow_innovation is not None and self.bias_hold is None:
+            raise InputError("Params.slow_innovation reads the follow statistics of the bias hold "
+                             "(Params.bias_hold); with bias_hold=None set slow_innovation=None too")
 
     @classmethod
     def paper(cls) -> "Params":
@@ -605,6 +651,8 @@ class Params:
                 if bad:
                     raise InputError(f"unknown field(s) {', '.join(bad)} of {name}; known: {', '.join(sorted(gknown))}")
                 kw[name] = gcls(**g)
+        if "bias_hold" in kw and kw["bias_hold"] is None and "slow_innovation" not in kw:
+            kw["slow_innovation"] = None  # a file from before it: it needs the hold's statistics
         return cls(**kw)
 
     def save(self, path, **extra) -> None:
@@ -736,4 +784,6 @@ def _from_flat(d: dict) -> Params:
         top[name] = None if vals[cls.SWITCH] == cls.OFF[cls.SWITCH] else cls(**vals)
     if top["rest"] is None:
         top["motion_bias"] = None  # it did nothing without rest detection
+    if top["bias_hold"] is None:
+        top["slow_innovation"] = None  # it reads the hold's follow statistics
     return Params(**top)

@@ -244,6 +244,9 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KREST] = 1.0 - math.exp(-h / cfg[C_REST_LP_S])
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
         st[I_KNORM] = 1.0 - math.exp(-h / cfg[C_SUSTAINED_TAU_S]) if cfg[C_SUSTAINED_R_S] > 0.0 else 0.0
+        on = cfg[C_SLOWINN_R_S] > 0.0
+        st[I_KINS] = 1.0 - math.exp(-h / cfg[C_SLOWINN_SMOOTH_S]) if on else 0.0
+        st[I_KINV] = 1.0 - math.exp(-h / cfg[C_SLOWINN_TAU_S]) if on else 0.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
         init_cov9(st, cfg[C_SCALE_P0])
 
@@ -553,7 +556,9 @@ def _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest):
 def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
     """Stage 7: the accelerometer variance r (units of g0^2): adaptive in the acceleration
     left in the measurement, larger while turning slowly (faded while the bias is unknown),
-    the rest value at rest, a density over h, over the low-pass weight."""
+    while a sustained acceleration shows (7a) and while the accelerometer does not follow
+    gravity and the innovation varies slowly (7b), the rest value at rest, a density over h,
+    over the low-pass weight."""
     g0 = cfg[C_G0]
     c0 = st[I_C]
     c1 = st[I_C + 1]
@@ -577,6 +582,8 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
         r += fb * cfg[C_R_STILL] / (1.0 + wr) / (g0 * g0)
     if cfg[C_SUSTAINED_R_S] > 0.0:
         r += _sustained_variance(st, cfg) / (g0 * g0)
+    if cfg[C_SLOWINN_R_S] > 0.0:
+        r += _slow_innovation_variance(st, cfg)
     if raw_at_rest:
         r = cfg[C_REST_ACC_R2] / (g0 * g0)
     if cfg[C_DENSITY] != 0.0:
@@ -598,6 +605,37 @@ def _sustained_variance(st, cfg):
     z2 = st[I_Z + 2]
     st[I_DNORM] += st[I_KNORM] * (math.sqrt(z0 * z0 + z1 * z1 + z2 * z2) - g0 - st[I_DNORM])
     return cfg[C_SUSTAINED_R_S] * 2.0 * g0 * max(0.0, st[I_DNORM] - cfg[C_SUSTAINED_TOL])
+
+
+@njit(**_NB)
+def _slow_innovation_variance(st, cfg):
+    """Stage 7b: where the accelerometer does not follow gravity (u = (1 - kappa) D / (D +
+    HOLD_TILT_RATE^2) from the follow statistics), the innovation y = z/g0 - c is acceleration:
+    y low-passed over SLOWINN_SMOOTH_S, its variance v about its mean over SLOWINN_TAU_S
+    (weight-normalised); returns SLOWINN_R_S v u (units of g0^2, times s)."""
+    g0 = cfg[C_G0]
+    y0 = st[I_Z] / g0 - st[I_C]
+    y1 = st[I_Z + 1] / g0 - st[I_C + 1]
+    y2 = st[I_Z + 2] / g0 - st[I_C + 2]
+    ks = st[I_KINS]
+    st[I_INS] += ks * (y0 - st[I_INS])
+    st[I_INS + 1] += ks * (y1 - st[I_INS + 1])
+    st[I_INS + 2] += ks * (y2 - st[I_INS + 2])
+    kv = st[I_KINV]
+    st[I_INW] += kv * (1.0 - st[I_INW])
+    kv /= st[I_INW]
+    st[I_INM] += kv * (st[I_INS] - st[I_INM])
+    st[I_INM + 1] += kv * (st[I_INS + 1] - st[I_INM + 1])
+    st[I_INM + 2] += kv * (st[I_INS + 2] - st[I_INM + 2])
+    d0 = st[I_INS] - st[I_INM]
+    d1 = st[I_INS + 1] - st[I_INM + 1]
+    d2 = st[I_INS + 2] - st[I_INM + 2]
+    st[I_INV] += kv * (d0 * d0 + d1 * d1 + d2 * d2 - st[I_INV])
+    D = st[I_TILT2]
+    kap = min(1.0, max(0.0, st[I_KAPN] / D)) if D > 0.0 else 1.0  # no evidence yet: follows
+    rho = cfg[C_HOLD_TILT_RATE]
+    u = (1.0 - kap) * D / (D + rho * rho)
+    return cfg[C_SLOWINN_R_S] * st[I_INV] * u
 
 
 @njit(**_NB)

@@ -40,11 +40,13 @@ STATE = (
     ("P0C", 1, "the initial variance of c (p_dcm2_init), kept for a restart"),
     ("P0B", 1, "the initial variance of the bias (p_bias2_init), kept for a restart"),
     ("LPINIT", 1, "1 once the low-passes have been initialised"),
-    ("HLAST", 1, "cache: the sample period the three gains below were computed for, s"),
+    ("HLAST", 1, "cache: the sample period the gains below were computed for, s"),
     ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
     ("KREST", 1, "cache: gain of the rest-detection low-passes"),
     ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
     ("KNORM", 1, "cache: gain of the low-pass of the specific-force excess (DNORM)"),
+    ("KINS", 1, "cache: gain of the low-pass of the innovation (INS)"),
+    ("KINV", 1, "cache: gain of its mean and variance (INM, INV)"),
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
@@ -59,6 +61,11 @@ STATE = (
     ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the accelerometer direction "
                  "(per window), (rad/s)^2"),
     ("FOLW", 1, "weight of the data in TILT2 and KAPN: 1 - exp(-t / follow_s) after t seconds of windows"),
+    # the innovation while the accelerometer does not follow gravity (slow_innovation)
+    ("INS", 3, "the innovation z/g0 - c, low-passed over slow_innovation.smooth_s"),
+    ("INM", 3, "its mean over slow_innovation.tau_s"),
+    ("INV", 1, "its variance about that mean (low-passed |INS - INM|^2)"),
+    ("INW", 1, "weight of the data in INM and INV"),
     ("HOLDF", 1, "the hold fraction f applied in the latest step, 0 = none (the smoother holds alike)"),
     ("KAPN", 1, "N: low-passed product of that predicted rate and the measured one, (rad/s)^2"),
     # rest detection
@@ -143,6 +150,10 @@ CONFIG = (
                                                 "acceleration, s; 0 = off"),
     ("SUSTAINED_TOL", "sustained.tol", VALUE, "specific-force excess the sensor's own errors explain, m/s^2"),
     ("SUSTAINED_TAU_S", "sustained.tau_s", VALUE, "time constant of the low-pass of the excess, s"),
+    ("SLOWINN_R_S", "slow_innovation.r_s", VALUE, "accelerometer variance per unit of slow innovation variance "
+                                                "while the accelerometer does not follow gravity, s; 0 = off"),
+    ("SLOWINN_SMOOTH_S", "slow_innovation.smooth_s", VALUE, "time constant of the low-pass of the innovation, s"),
+    ("SLOWINN_TAU_S", "slow_innovation.tau_s", VALUE, "time constant of its mean and variance, s"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
 )
