@@ -34,7 +34,7 @@ def variants() -> list[tuple[str, Params]]:
     D = Params()
     return [
         ("Params() (default)", D),
-        ("  no slow-innovation R (slow_innovation=None)", D.replace(slow_innovation=None)),
+        ("  no slow-innov. R (slow_innovation=None)", D.replace(slow_innovation=None)),
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
         ("  sustained: tolerance 0.1 m/s2", D.replace(sustained=D.sustained.replace(tol=0.1))),

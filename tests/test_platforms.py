@@ -296,3 +296,14 @@ def test_slow_innovation_needs_the_hold_statistics():
     with pytest.raises(InputError, match="slow_innovation=None"):
         Params(bias_hold=None)
     assert Params(bias_hold=None, slow_innovation=None).slow_innovation is None
+
+
+def test_the_rate_condition_off_keeps_the_filter_finite():
+    """bias_hold.tilt_rate = 0 (the rate condition off, an ablation row): the follow weight
+    and the slow-innovation variance both read D / (D + tilt_rate^2), which is 0/0 before the
+    first window; it must count as "no evidence", not NaN (a NaN variance restarted the
+    filter at every step: BROAD 17 deg)."""
+    sim = platform_recording("handheld", 100.0, "consumer", seed=0, duration_s=30.0)
+    res = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.tilt_rate": 0.0}))
+    assert not np.any(res.status == 3) and np.isfinite(res.quat).all()
+    assert _inclination_rmse(res, sim) < 3.0

@@ -2,7 +2,7 @@
 
 :class:`Params` holds the published filter's numbers as plain fields and every option the
 paper does not have as a small frozen group (:class:`LowPass`, :class:`SlowTurn`, :class:`Sustained`,
-:class:`Rest`, :class:`MotionBias`, :class:`GyrScale`, :class:`BiasHold`). A group that is
+:class:`Rest`, :class:`MotionBias`, :class:`GyrScale`, :class:`BiasHold`, :class:`SlowInnovation`). A group that is
 ``None`` is off, so :meth:`Params.paper` is "every group off" by construction. Units are SI.
 """
 

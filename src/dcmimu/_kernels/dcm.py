@@ -609,8 +609,8 @@ def _sustained_variance(st, cfg):
 
 @njit(**_NB)
 def _slow_innovation_variance(st, cfg):
-    """Stage 7b: where the accelerometer does not follow gravity (u = (1 - kappa) D / (D +
-    HOLD_TILT_RATE^2) from the follow statistics), the innovation y = z/g0 - c is acceleration:
+    """Stage 7b: where the accelerometer does not follow gravity (u = (1 - kappa) D / E from
+    :func:`_follow_parts`), the innovation y = z/g0 - c is acceleration:
     y low-passed over SLOWINN_SMOOTH_S, its variance v about its mean over SLOWINN_TAU_S
     (weight-normalised); returns SLOWINN_R_S v u (units of g0^2, times s)."""
     g0 = cfg[C_G0]
@@ -631,10 +631,8 @@ def _slow_innovation_variance(st, cfg):
     d1 = st[I_INS + 1] - st[I_INM + 1]
     d2 = st[I_INS + 2] - st[I_INM + 2]
     st[I_INV] += kv * (d0 * d0 + d1 * d1 + d2 * d2 - st[I_INV])
-    D = st[I_TILT2]
-    kap = min(1.0, max(0.0, st[I_KAPN] / D)) if D > 0.0 else 1.0  # no evidence yet: follows
-    rho = cfg[C_HOLD_TILT_RATE]
-    u = (1.0 - kap) * D / (D + rho * rho)
+    kap, D, E = _follow_parts(st, cfg)
+    u = (1.0 - kap) * D / E  # shown not to follow gravity (0 without data)
     return cfg[C_SLOWINN_R_S] * st[I_INV] * u
 
 
@@ -700,15 +698,26 @@ def _project_hold_rows(st, K, M, hz):
 
 
 @njit(**_NB)
-def _follow_weight(st, cfg):
-    """w in [0, 1]: the accelerometer direction follows gravity. It moves through the sensor
-    frame as the gyroscope turns a world-fixed direction (kappa = N / D near 1, clipped to
-    [0, 1]) and fast enough to be told from acceleration (D / (D + HOLD_TILT_RATE^2))."""
+def _follow_parts(st, cfg):
+    """(kappa, D, E): kappa = N / D clipped to [0, 1] (0 before any data), how far the
+    accelerometer direction moves as the gyroscope turns a world-fixed direction; D / E = D /
+    (D + HOLD_TILT_RATE^2), whether it turns fast enough to be told from acceleration (with
+    the rate condition off, 1 once there is data, else 0)."""
     D = st[I_TILT2]
     kap = st[I_KAPN] / D if D > 0.0 else 0.0
     kap = min(1.0, max(0.0, kap))
     rho = cfg[C_HOLD_TILT_RATE]
-    return kap * D / (D + rho * rho) if rho > 0.0 else kap
+    if rho > 0.0:
+        return kap, D, D + rho * rho
+    return kap, D, D if D > 0.0 else 1.0
+
+
+@njit(**_NB)
+def _follow_weight(st, cfg):
+    """w = kappa D / E in [0, 1] (:func:`_follow_parts`): the accelerometer direction follows
+    gravity, and fast enough to be told from acceleration."""
+    kap, D, E = _follow_parts(st, cfg)
+    return kap * D / E
 
 
 @njit(**_NB)
