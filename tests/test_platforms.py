@@ -296,6 +296,10 @@ def test_slow_innovation_needs_the_hold_statistics():
     with pytest.raises(InputError, match="slow_innovation=None"):
         Params(bias_hold=None)
     assert Params(bias_hold=None, slow_innovation=None).slow_innovation is None
+    # a parameters file from before the group existed, with the hold off, loads as the filter it was
+    assert Params.from_dict({"bias_hold": None}) == Params(bias_hold=None, slow_innovation=None)
+    with pytest.raises(InputError, match="slow_innovation=None"):
+        Params.from_dict({"bias_hold": None, "slow_innovation": {"r_s": 3.0}})
 
 
 def test_the_rate_condition_off_keeps_the_filter_finite():
