@@ -265,7 +265,7 @@ def test_the_follow_weight_is_meaningful_from_the_first_windows(rate):
 def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
     """Industrial multirotor (its accelerometer reads the thrust along body z: it does not
     follow gravity, u about 0.95): the variance of the slow innovation raises R while it tilts,
-    so the inclination error stays below VQF 2.1.2's 3.33-3.35 deg there (measured 3.06-3.23);
+    so the inclination error stays below VQF 2.1.2's 3.33-3.35 deg there (measured 3.04-3.21);
     without it (the mechanism removed) it is 4.2-4.3 deg."""
     sim = platform_recording("multirotor", rate, "industrial", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)

@@ -381,9 +381,9 @@ class SlowInnovation(_Group):
     of :class:`BiasHold`: u = (1 − κ)·D/(D + tilt_rate²) near 1), the innovation
     y = z/g0 − c of the update is acceleration, not the estimate's error. What of it the
     low-pass leaves at 0.1–1 Hz (a multirotor's tilting, a vehicle's loops) moves the
-    estimate: smoothed again over ``smooth_s`` (faster motion, BROAD's fast hand translation,
-    averages out of it), its variance v about its mean over ``tau_s`` raises R by
-    ``r_s``·v·u. Where the accelerometer follows gravity (a hand, a body: κ ≈ 1) nothing is
+    estimate: smoothed again, twice over ``smooth_s`` (a second-order low-pass: a hand's
+    1–3 Hz translation, BROAD's fast translation, falls off by 40 dB a decade), its variance v
+    about its mean over ``tau_s`` raises R by ``r_s``·v·u. Where the accelerometer follows gravity (a hand, a body: κ ≈ 1) nothing is
     added: there the innovation is the estimate's own error (a wrong bias tilts it), and
     reading it as acceleration would lock the error in, the trap of the paper's r_a2.
 
@@ -393,13 +393,14 @@ class SlowInnovation(_Group):
         Seconds (default 3): variance (g0² units, as a density) per unit of v, about how long
         such an acceleration lasts.
     smooth_s : float
-        Time constant of the low-pass of the innovation, s (default 1.5).
+        Time constant of each of the two stages of the low-pass of the innovation, s
+        (default 0.75).
     tau_s : float
         Time constant of its mean and variance, s (default 3).
     """
 
     r_s: float = 3.0
-    smooth_s: float = 1.5
+    smooth_s: float = 0.75
     tau_s: float = 3.0
 
     SWITCH: ClassVar[str] = "r_s"

@@ -610,27 +610,24 @@ def _sustained_variance(st, cfg):
 @njit(**_NB)
 def _slow_innovation_variance(st, cfg):
     """Stage 7b: where the accelerometer does not follow gravity (u = (1 - kappa) D / E from
-    :func:`_follow_parts`), the innovation y = z/g0 - c is acceleration:
-    y low-passed over SLOWINN_SMOOTH_S, its variance v about its mean over SLOWINN_TAU_S
+    :func:`_follow_parts`), the innovation y = z/g0 - c is acceleration: y low-passed twice
+    over SLOWINN_SMOOTH_S (second order), its variance v about its mean over SLOWINN_TAU_S
     (weight-normalised); returns SLOWINN_R_S v u (units of g0^2, times s)."""
     g0 = cfg[C_G0]
-    y0 = st[I_Z] / g0 - st[I_C]
-    y1 = st[I_Z + 1] / g0 - st[I_C + 1]
-    y2 = st[I_Z + 2] / g0 - st[I_C + 2]
     ks = st[I_KINS]
-    st[I_INS] += ks * (y0 - st[I_INS])
-    st[I_INS + 1] += ks * (y1 - st[I_INS + 1])
-    st[I_INS + 2] += ks * (y2 - st[I_INS + 2])
+    for i in range(3):
+        y = st[I_Z + i] / g0 - st[I_C + i]
+        st[I_INS + i] += ks * (y - st[I_INS + i])
+        st[I_INS2 + i] += ks * (st[I_INS + i] - st[I_INS2 + i])
     kv = st[I_KINV]
     st[I_INW] += kv * (1.0 - st[I_INW])
     kv /= st[I_INW]
-    st[I_INM] += kv * (st[I_INS] - st[I_INM])
-    st[I_INM + 1] += kv * (st[I_INS + 1] - st[I_INM + 1])
-    st[I_INM + 2] += kv * (st[I_INS + 2] - st[I_INM + 2])
-    d0 = st[I_INS] - st[I_INM]
-    d1 = st[I_INS + 1] - st[I_INM + 1]
-    d2 = st[I_INS + 2] - st[I_INM + 2]
-    st[I_INV] += kv * (d0 * d0 + d1 * d1 + d2 * d2 - st[I_INV])
+    v = 0.0
+    for i in range(3):
+        st[I_INM + i] += kv * (st[I_INS2 + i] - st[I_INM + i])
+        d = st[I_INS2 + i] - st[I_INM + i]
+        v += d * d
+    st[I_INV] += kv * (v - st[I_INV])
     kap, D, E = _follow_parts(st, cfg)
     u = (1.0 - kap) * D / E  # shown not to follow gravity (0 without data)
     return cfg[C_SLOWINN_R_S] * st[I_INV] * u

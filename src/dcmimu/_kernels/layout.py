@@ -45,7 +45,7 @@ STATE = (
     ("KREST", 1, "cache: gain of the rest-detection low-passes"),
     ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
     ("KNORM", 1, "cache: gain of the low-pass of the specific-force excess (DNORM)"),
-    ("KINS", 1, "cache: gain of the low-pass of the innovation (INS)"),
+    ("KINS", 1, "cache: gain of each stage of the low-pass of the innovation (INS, INS2)"),
     ("KINV", 1, "cache: gain of its mean and variance (INM, INV)"),
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
@@ -63,8 +63,9 @@ STATE = (
     ("FOLW", 1, "weight of the data in TILT2 and KAPN: 1 - exp(-t / follow_s) after t seconds of windows"),
     # the innovation while the accelerometer does not follow gravity (slow_innovation)
     ("INS", 3, "the innovation z/g0 - c, low-passed over slow_innovation.smooth_s"),
-    ("INM", 3, "its mean over slow_innovation.tau_s"),
-    ("INV", 1, "its variance about that mean (low-passed |INS - INM|^2)"),
+    ("INS2", 3, "INS low-passed again over slow_innovation.smooth_s (a second-order low-pass of the innovation)"),
+    ("INM", 3, "the mean of INS2 over slow_innovation.tau_s"),
+    ("INV", 1, "the variance of INS2 about that mean (low-passed |INS2 - INM|^2)"),
     ("INW", 1, "weight of the data in INM and INV"),
     ("HOLDF", 1, "the hold fraction f applied in the latest step, 0 = none (the smoother holds alike)"),
     ("KAPN", 1, "N: low-passed product of that predicted rate and the measured one, (rad/s)^2"),
