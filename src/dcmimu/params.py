@@ -377,15 +377,16 @@ class SlowInnovation(_Group):
 
     A multirotor's accelerometer reads its thrust, along the body's z axis at any tilt; a
     vehicle in a turn reads its centripetal acceleration, fixed in the body. Where the
-    accelerometer direction does not move as the gyroscope turns gravity (the follow weight
-    of :class:`BiasHold`: u = (1 − κ)·D/(D + tilt_rate²) near 1), the innovation
+    accelerometer direction does not move as the gyroscope turns gravity (from the follow
+    statistics of :class:`BiasHold`: u = (1 − κ)·D/(D + tilt_rate²) near 1), the innovation
     y = z/g0 − c of the update is acceleration, not the estimate's error. What of it the
     low-pass leaves at 0.1–1 Hz (a multirotor's tilting, a vehicle's loops) moves the
-    estimate: smoothed again, twice over ``smooth_s`` (a second-order low-pass: a hand's
-    1–3 Hz translation, BROAD's fast translation, falls off by 40 dB a decade), its variance v
-    about its mean over ``tau_s`` raises R by ``r_s``·v·u. Where the accelerometer follows gravity (a hand, a body: κ ≈ 1) nothing is
-    added: there the innovation is the estimate's own error (a wrong bias tilts it), and
-    reading it as acceleration would lock the error in, the trap of the paper's r_a2.
+    estimate. Low-passed again, twice over ``smooth_s`` (second order: a hand's 1–3 Hz
+    translation, BROAD's fast translation, falls off by 40 dB a decade), its variance v about
+    its mean over ``tau_s`` raises R by ``r_s``·v·u. Where the accelerometer follows gravity
+    (a hand, a body: κ ≈ 1) nothing is added: there the innovation is the estimate's own
+    error (a wrong bias tilts it), and reading it as acceleration would lock the error in,
+    the trap of the paper's r_a2.
 
     Attributes
     ----------
