@@ -62,7 +62,7 @@ def test_every_configuration_slot_is_written_exactly_once():
 
 def test_a_group_that_is_off_packs_its_off_values():
     """None = off: the kernel sees the switch values of <Group>.OFF, whatever else."""
-    needs_it = {"rest": "motion_bias", "bias_hold": "slow_innovation"}  # groups refused without it
+    needs_it = {needed: name for name, (needed, _why) in P.NEEDS.items()}  # groups refused without it
     for name, cls in P.GROUPS.items():
         cfg = Params().replace(**{name: None, **({needs_it[name]: None} if name in needs_it else {})}).to_array()
         for field, v in cls.OFF.items():

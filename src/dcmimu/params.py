@@ -413,6 +413,11 @@ class SlowInnovation(_Group):
 GROUPS: dict[str, type] = dict(lowpass=LowPass, slow_turn=SlowTurn, sustained=Sustained, rest=Rest,
                                motion_bias=MotionBias, gyr_scale=GyrScale, bias_hold=BiasHold,
                                slow_innovation=SlowInnovation)
+#: Groups that work only with another: group -> (the group it needs, what it needs it for).
+NEEDS: dict[str, tuple[str, str]] = {
+    "motion_bias": ("rest", "needs rest detection"),
+    "slow_innovation": ("bias_hold", "reads the follow statistics of the bias hold"),
+}
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
 NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init")
@@ -557,12 +562,10 @@ class Params:
             if g is not None and not isinstance(g, cls):
                 raise InputError(f"Params.{name} must be a dcmimu.{cls.__name__} or None (off), "
                                  f"got {type(g).__name__}")
-        if self.motion_bias is not None and self.rest is None:
-            raise InputError("Params.motion_bias needs rest detection (Params.rest); with rest=None "
-                             "set motion_bias=None too")
-        if self.slow_innovation is not None and self.bias_hold is None:
-            raise InputError("Params.slow_innovation reads the follow statistics of the bias hold "
-                             "(Params.bias_hold); with bias_hold=None set slow_innovation=None too")
+        for name, (needed, why) in NEEDS.items():
+            if getattr(self, name) is not None and getattr(self, needed) is None:
+                raise InputError(f"Params.{name} {why} (Params.{needed}); with {needed}=None "
+                                 f"set {name}=None too")
 
     @classmethod
     def paper(cls) -> "Params":
@@ -784,8 +787,7 @@ def _from_flat(d: dict) -> Params:
     for name, cls in GROUPS.items():
         vals = {**{f.name: f.default for f in dataclasses.fields(cls)}, **given.get(name, {})}
         top[name] = None if vals[cls.SWITCH] == cls.OFF[cls.SWITCH] else cls(**vals)
-    if top["rest"] is None:
-        top["motion_bias"] = None  # it did nothing without rest detection
-    if top["bias_hold"] is None:
-        top["slow_innovation"] = None  # it reads the hold's follow statistics
+    for name, (needed, _why) in NEEDS.items():
+        if top[needed] is None:
+            top[name] = None  # it cannot work without the other (motion_bias did nothing without rest)
     return Params(**top)

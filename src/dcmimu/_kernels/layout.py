@@ -153,7 +153,7 @@ CONFIG = (
     ("SUSTAINED_TAU_S", "sustained.tau_s", VALUE, "time constant of the low-pass of the excess, s"),
     ("SLOWINN_R_S", "slow_innovation.r_s", VALUE, "accelerometer variance per unit of slow innovation variance "
                                                 "while the accelerometer does not follow gravity, s; 0 = off"),
-    ("SLOWINN_SMOOTH_S", "slow_innovation.smooth_s", VALUE, "time constant of the low-pass of the innovation, s"),
+    ("SLOWINN_SMOOTH_S", "slow_innovation.smooth_s", VALUE, "time constant of each of the two stages of the low-pass of the innovation, s"),
     ("SLOWINN_TAU_S", "slow_innovation.tau_s", VALUE, "time constant of its mean and variance, s"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
