@@ -34,6 +34,8 @@ def variants() -> list[tuple[str, Params]]:
     D = Params()
     return [
         ("Params() (default)", D),
+        ("  no start window (start=None)", D.replace(start=None)),
+        ("  start window 0.5 s", D.replace(start=D.start.replace(window_s=0.5))),
         ("  no slow-innov. R (slow_innovation=None)", D.replace(slow_innovation=None)),
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
@@ -46,7 +48,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),
         ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None, slow_innovation=None,
-                                                            sustained=None)),
+                                                            sustained=None, start=None)),
         ("Params.paper()", Params.paper()),
     ]
 

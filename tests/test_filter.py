@@ -84,7 +84,7 @@ def test_exact_prediction_preserves_tilt_under_fast_spin():
     axis = np.array([0.3, -0.2, 0.9])
     axis /= np.linalg.norm(axis)
     w = np.radians(2000.0) * axis
-    p = Params(lowpass=None, rest=None, motion_bias=None, q_dcm2=1e-30)
+    p = Params(lowpass=None, start=None, rest=None, motion_bias=None, q_dcm2=1e-30)
     f = DCMIMU(p, init="params")
     for _ in range(n):
         f.update(w, [np.nan] * 3, 1.0 / rate)
@@ -166,7 +166,7 @@ def test_exact_prediction_jacobian_matches_finite_differences():
     Fd = np.column_stack([(f(x + eps * e) - f(x - eps * e)) / (2 * eps) for e in np.eye(6)])
     A = rng.normal(size=(6, 6))
     P0 = A @ A.T
-    f1 = DCMIMU(Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, lowpass=None, rest=None, motion_bias=None), init="params")
+    f1 = DCMIMU(Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, lowpass=None, start=None, rest=None, motion_bias=None), init="params")
     f1.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=f1.get_state().raw))
     f1.update(w, np.full(3, np.nan), h)
     cc = f(x)[:3]
@@ -674,7 +674,7 @@ def test_scale_jacobian_matches_finite_differences():
     Fd = np.column_stack([(f(x + eps * e) - f(x - eps * e)) / (2 * eps) for e in np.eye(9)])
     X = rng.normal(size=(9, 9))
     P0 = X @ X.T * 1e-3
-    p = Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, lowpass=None, rest=None, motion_bias=None)
+    p = Params(q_dcm2=1e-30, q_bias2=1e-30, q_scale2=0.0, lowpass=None, start=None, rest=None, motion_bias=None)
     filt = DCMIMU(p, init="params")
     filt.set_state(dcmimu.FilterState(x=x, P=P0, yaw=0.0, raw=filt.get_state().raw))
     filt.update(g, np.full(3, np.nan), h)
@@ -811,7 +811,7 @@ def test_params_files_round_trip_and_old_layouts_load(tmp_path):
     assert Params.load(v1) == Params().with_values({"bias_hold.fraction": 0.5, "bias_hold.follow_s": 5.0})
     old = tmp_path / "old.json"
     old.write_text(json.dumps({"acc_lowpass_s": 0.0, "rest_gyr_thresh": 0.0, "gyr_scale_std": 0.0, "rest_gate": 3.0}))
-    assert Params.load(old) == Params(lowpass=None, rest=None, motion_bias=None, gyr_scale=None)
+    assert Params.load(old) == Params(lowpass=None, start=None, rest=None, motion_bias=None, gyr_scale=None)
     old.write_text(json.dumps({"rest_gate": 3.0, "bias_hold": 0.0}))
     assert Params.load(old) == Params(rest=Params().rest.replace(gate=3.0), bias_hold=None, slow_innovation=None)
     with pytest.raises(InputError, match="now rest.gate"):  # the flat name says where it went

@@ -311,3 +311,59 @@ def test_the_rate_condition_off_keeps_the_filter_finite():
     res = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.tilt_rate": 0.0}))
     assert not np.any(res.status == 3) and np.isfinite(res.quat).all()
     assert _inclination_rmse(res, sim) < 3.0
+
+
+def _vibrating_start(rate, first_tilt_deg=10.0, noise=0.5, seconds=2.0, seed=3):
+    """A level sensor at rest whose first accelerometer sample is tilted by first_tilt_deg (a
+    vibration spike), the others gravity plus white noise (m/s^2); the gyroscope reads 0."""
+    n = int(seconds * rate)
+    rng = np.random.default_rng(seed)
+    acc = np.tile([0.0, 0.0, 9.81], (n, 1)) + noise * rng.standard_normal((n, 3))
+    t0 = math.radians(first_tilt_deg)
+    acc[0] = 9.81 * np.array([math.sin(t0), 0.0, math.cos(t0)])
+    return np.zeros((n, 3)), acc
+
+
+def _tilt_deg(res):
+    return np.degrees(np.arccos(np.clip(res.dcm[:, 2], -1.0, 1.0)))
+
+
+@pytest.mark.parametrize("rate", [30.0, 200.0, 1000.0])
+def test_start_window_takes_the_mean_instead_of_the_first_sample(rate):
+    """The first sample 10 deg off: with the start window, c is the mean of the samples so
+    far, so after the window (0.25 s) the tilt is the mean's error (under 2.5 deg at 30 Hz,
+    eight samples; 0.4 deg at 200 Hz); without it
+    (the mechanism removed) the update, trusting that one sample to p_dcm2_accel_init, is
+    still more than 5 deg off at 0.5 s. Every step is a full one (status 0), P stays
+    symmetric positive semi-definite (c's unit norm leaves one direction without variance)."""
+    gyr, acc = _vibrating_start(rate)
+    on = estimate(gyr, acc, rate=rate, cov=True)
+    off = estimate(gyr, acc, rate=rate, params=Params(start=None))
+    after = slice(int(0.3 * rate), int(0.6 * rate))
+    assert _tilt_deg(on)[after].max() < (2.5 if rate < 50 else 1.0)
+    assert _tilt_deg(off)[after].min() > 5.0
+    assert (on.status == 0).all()
+    assert np.allclose(on.cov, np.swapaxes(on.cov, 1, 2), atol=0.0)
+    assert (np.linalg.eigvalsh(on.cov[: int(0.5 * rate)]) > -1e-12).all()
+
+
+def test_start_window_leaves_a_given_start_and_a_continued_state_alone():
+    """init="params" (c given by x0) takes no start window, and a state carried over from an
+    earlier part takes no new one: the results are those with start=None, bit for bit."""
+    gyr, acc = _vibrating_start(100.0)
+    on = estimate(gyr, acc, rate=100.0, init="params")
+    off = estimate(gyr, acc, rate=100.0, params=Params(start=None), init="params")
+    assert np.array_equal(on.quat, off.quat)
+    first = estimate(gyr[:50], acc[:50], rate=100.0)
+    assert not np.array_equal(first.quat, estimate(gyr[:50], acc[:50], rate=100.0, params=Params(start=None)).quat)
+    on = estimate(gyr[50:], acc[50:], rate=100.0, state=first.state)
+    off = estimate(gyr[50:], acc[50:], rate=100.0, params=Params(start=None), state=first.state)
+    assert np.array_equal(on.quat, off.quat)
+
+
+def test_start_window_needs_the_lowpass():
+    with pytest.raises(InputError, match="start=None"):
+        Params(lowpass=None)
+    assert Params.from_dict({"lowpass": None}) == Params(lowpass=None, start=None)
+    with pytest.raises(InputError, match="window_s"):
+        Params(start=Params().start.replace(window_s=-1.0))

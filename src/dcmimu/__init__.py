@@ -9,7 +9,7 @@
 from dcmimu.errors import DcmimuWarning, InputError, TimingWarning, UnitsWarning
 from dcmimu.filter import DCMIMU, FilterState, Result, estimate
 from dcmimu.heading import HeadingParams
-from dcmimu.params import BiasHold, GyrScale, LowPass, MotionBias, Params, Rest, SlowInnovation, SlowTurn, Sustained
+from dcmimu.params import BiasHold, GyrScale, LowPass, MotionBias, Params, Rest, SlowInnovation, SlowTurn, Start, Sustained
 
 __version__ = "0.1.0"
 
@@ -26,5 +26,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'dcmimu' has no attribute {name!r}")
 
 __all__ = ["BiasHold", "DCMIMU", "DcmimuWarning", "FilterState", "GyrScale", "HeadingParams", "InputError",
-           "LowPass", "MotionBias", "Params", "Rest", "Result", "SlowInnovation", "SlowTurn", "Sustained", "TimingWarning", "UnitsWarning",
+           "LowPass", "MotionBias", "Params", "Rest", "Result", "SlowInnovation", "SlowTurn", "Start", "Sustained", "TimingWarning", "UnitsWarning",
            "estimate", "__version__"]

@@ -2,7 +2,7 @@
 
 :class:`Params` holds the published filter's numbers as plain fields and every option the
 paper does not have as a small frozen group (:class:`LowPass`, :class:`SlowTurn`, :class:`Sustained`,
-:class:`Rest`, :class:`MotionBias`, :class:`GyrScale`, :class:`BiasHold`, :class:`SlowInnovation`). A group that is
+:class:`Rest`, :class:`MotionBias`, :class:`GyrScale`, :class:`BiasHold`, :class:`SlowInnovation`, :class:`Start`). A group that is
 ``None`` is off, so :meth:`Params.paper` is "every group off" by construction. Units are SI.
 """
 
@@ -409,15 +409,51 @@ class SlowInnovation(_Group):
     POSITIVE: ClassVar[tuple] = ("r_s", "smooth_s", "tau_s")
 
 
+@dataclass(frozen=True)
+class Start(_Group):
+    """The first fraction of a second: c from the mean of the accelerometer samples so far
+    (paper: c from the first sample, then the update; needs ``lowpass``, whose mean it takes).
+
+    One sample is a poor start where the sensor vibrates or moves: under a multirotor's motor
+    vibration the first sample's direction is off by about 10°, and with its honest small
+    variance (``Params.p_dcm2_accel_init``) the update needs about 2 s to undo that. For the
+    first ``window_s`` seconds of accelerometer data, c is instead the accelerometer low-pass
+    itself, the gyroscope-turned mean of every sample so far, m/|m| (its error falls as one
+    over the square root of the samples), with the covariance of c reset to
+    ``p_dcm2_accel_init`` at every step; after that the update takes over. Applies from the
+    first sample (``init="accel"``) and again after a restart, not to a given ``x0`` nor to
+    a continued state.
+
+    Attributes
+    ----------
+    window_s : float
+        Seconds of accelerometer data (default 0.25: at 30 Hz eight samples, at 1 kHz 250;
+        long windows keep the bias from being learnt meanwhile, and a large bias turns the
+        older samples of the mean by a wrong angle, 0.9° over 0.25 s at 7 °/s).
+    """
+
+    window_s: float = 0.25
+
+    SWITCH: ClassVar[str] = "window_s"
+    OFF: ClassVar[dict] = dict(window_s=0.0)
+    POSITIVE: ClassVar[tuple] = ("window_s",)
+    RANGES: ClassVar[dict] = {"window_s": (0.0, 60.0)}
+
+
 #: The option groups: Params field -> group class.
 GROUPS: dict[str, type] = dict(lowpass=LowPass, slow_turn=SlowTurn, sustained=Sustained, rest=Rest,
                                motion_bias=MotionBias, gyr_scale=GyrScale, bias_hold=BiasHold,
-                               slow_innovation=SlowInnovation)
+                               slow_innovation=SlowInnovation, start=Start)
 #: Groups that work only with another: group -> (the group it needs, what it needs it for).
 NEEDS: dict[str, tuple[str, str]] = {
     "motion_bias": ("rest", "needs rest detection"),
     "slow_innovation": ("bias_hold", "reads the follow statistics of the bias hold"),
+    "start": ("lowpass", "takes the mean of the accelerometer low-pass"),
 }
+
+#: Groups added after version-2 files were first written that need another: a file without them
+#: and with the group they need off loads with them off (there is nothing for them to work on).
+ADDED_LATER = ("slow_innovation", "start")
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
 NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init")
@@ -513,6 +549,9 @@ class Params:
     slow_innovation : SlowInnovation or None
         More accelerometer variance while the accelerometer does not follow gravity and the
         innovation varies slowly (needs ``bias_hold``).
+    start : Start or None
+        For the first fraction of a second, c from the mean of the accelerometer samples so
+        far (needs ``lowpass``).
     """
 
     g0: float = 9.8189
@@ -539,6 +578,7 @@ class Params:
     gyr_scale: Optional[GyrScale] = GyrScale()
     bias_hold: Optional[BiasHold] = BiasHold()
     slow_innovation: Optional[SlowInnovation] = SlowInnovation()
+    start: Optional[Start] = Start()
 
     def __post_init__(self) -> None:
         try:
@@ -656,8 +696,10 @@ class Params:
                 if bad:
                     raise InputError(f"unknown field(s) {', '.join(bad)} of {name}; known: {', '.join(sorted(gknown))}")
                 kw[name] = gcls(**g)
-        if "bias_hold" in kw and kw["bias_hold"] is None and "slow_innovation" not in kw:
-            kw["slow_innovation"] = None  # a file from before it: it needs the hold's statistics
+        for name in ADDED_LATER:
+            needed = NEEDS[name][0]
+            if needed in kw and kw[needed] is None and name not in kw:
+                kw[name] = None  # a file from before the group, with what it needs off: the filter it was
         return cls(**kw)
 
     def save(self, path, **extra) -> None:

@@ -225,11 +225,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         if math.isfinite(na) and na > 0.0:
             set_dcm(st, ax / na, ay / na, az / na)
             st[I_INIT] = 1.0
-            if cfg[C_P_DCM2_ACCEL] > 0.0:  # c is now known to the accuracy of one sample
-                n = n_states(st)
-                for i in range(3):
-                    for j in range(i, n):
-                        st[I_P + tri(i, j, n)] = cfg[C_P_DCM2_ACCEL] if j == i else 0.0
+            _reset_c_cov(st, cfg, n_states(st))  # c is now known to the accuracy of one sample
     if st[I_LPINIT] == 0.0 and acc_ok:
         st[I_M] = st[I_ALP] = ax
         st[I_M + 1] = st[I_ALP + 1] = ay
@@ -238,6 +234,8 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_GLP + 1] = gy
         st[I_GLP + 2] = gz
         st[I_LPINIT] = 1.0
+        on = cfg[C_START_S] > 0.0 and cfg[C_ACC_LP_S] > 0.0 and cfg[C_INIT_ACCEL] != 0.0
+        st[I_WSTART] = 1.0 - math.exp(-cfg[C_START_S] / cfg[C_ACC_LP_S]) if on else 0.0
     if h != st[I_HLAST]:
         st[I_HLAST] = h
         st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
@@ -249,6 +247,15 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KINV] = 1.0 - math.exp(-h / cfg[C_SLOWINN_TAU_S]) if on else 0.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
         init_cov9(st, cfg[C_SCALE_P0])
+
+
+@njit(**_NB)
+def _reset_c_cov(st, cfg, n):
+    """The rows of c in P: variance P_DCM2_ACCEL, uncorrelated (P_DCM2_ACCEL 0: unchanged)."""
+    if cfg[C_P_DCM2_ACCEL] > 0.0:
+        for i in range(3):
+            for j in range(i, n):
+                st[I_P + tri(i, j, n)] = cfg[C_P_DCM2_ACCEL] if j == i else 0.0
 
 
 @njit(**_NB)
@@ -809,6 +816,19 @@ def _update_direct(st, cfg, P, K, r, y0, y1, y2):
 
 
 @njit(**_NB)
+def _start_from_mean(st, cfg, nine):
+    """Stage 8s (start.window_s): while the low-pass holds less than WSTART of data, c is its
+    direction m/|m|, the gyroscope-turned mean of the samples so far, instead of an update."""
+    m0 = st[I_M]
+    m1 = st[I_M + 1]
+    m2 = st[I_M + 2]
+    nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+    if nm > 0.0:
+        set_dcm(st, m0 / nm, m1 / nm, m2 / nm)
+        _reset_c_cov(st, cfg, 9 if nine else 6)
+
+
+@njit(**_NB)
 def _zero_rate_update(st, cfg, nine, h):
     """Stage 9: at rest the low-passed gyroscope measures the bias, H = [0 I (0)]."""
     st[I_RESTSEEN] = 1.0
@@ -944,8 +964,11 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     k2 = st[I_K + 2]
     status = STATUS_PREDICT_ONLY
     if acc_ok:
-        r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)
-        _acc_update(st, cfg, r, nine, coupled and not raw_at_rest, not at_rest)
+        if st[I_W] < st[I_WSTART]:
+            _start_from_mean(st, cfg, nine)
+        else:
+            r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)
+            _acc_update(st, cfg, r, nine, coupled and not raw_at_rest, not at_rest)
         status = STATUS_OK
     if at_rest:
         _zero_rate_update(st, cfg, nine, h)

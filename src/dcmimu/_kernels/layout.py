@@ -50,6 +50,7 @@ STATE = (
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
+    ("WSTART", 1, "the weight W of start.window_s seconds of data, 1 - exp(-window_s / tau); 0 = no start window"),
     ("SLP", 9, "S = dm/db, how m depends on the bias estimate (3x3 row-major)"),
     ("SK", 9, "S_k = dm/dk, how m depends on the scale errors (3x3 row-major)"),
     # sustained acceleration: how much the specific force exceeds gravity, low-passed
@@ -155,6 +156,8 @@ CONFIG = (
                                                 "while the accelerometer does not follow gravity, s; 0 = off"),
     ("SLOWINN_SMOOTH_S", "slow_innovation.smooth_s", VALUE, "time constant of each of the two stages of the low-pass of the innovation, s"),
     ("SLOWINN_TAU_S", "slow_innovation.tau_s", VALUE, "time constant of its mean and variance, s"),
+    ("START_S", "start.window_s", VALUE, "for this long (s of accelerometer data) c is the gyroscope-turned mean of the "
+                                          "samples so far; 0 = off"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
 )
