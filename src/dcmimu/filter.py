@@ -269,10 +269,9 @@ def sample_periods(n: int, *, rate: Optional[float] = None,
     return out
 
 
-#: Sample periods the filter accepts, s: from 1 MHz to about a day between samples (outside
-#: these the low-pass gains round to 0 or 1 and the state would not be finite).
-H_MIN = 1e-6
-H_MAX = 1e5
+#: Sample periods the filter accepts, s (declared with the kernel, which checks them too).
+H_MIN = _k.H_MIN
+H_MAX = _k.H_MAX
 
 
 def _check_period_range(d: np.ndarray, what: str) -> None:
@@ -575,6 +574,7 @@ def _raw_from_state(state: FilterState, cfg: np.ndarray) -> np.ndarray:
 
 
 _ndarray = np.ndarray
+_F8 = np.dtype(np.float64)  # numpy's one native float64 dtype: `arr.dtype is _F8` is the cheapest test
 _NAN3 = np.full(3, np.nan)
 _stream_update = _k.stream_update  # one attribute lookup less per streamed sample
 
@@ -649,8 +649,9 @@ class DCMIMU:
         """
         if mag is None and not self._heading_on:
             # the fast path: float64 numpy arrays and a float period go straight to the kernel
+            # (the kernel checks the shapes and that H_MIN <= dt <= H_MAX: rc < 0 otherwise)
             if (gyr.__class__ is _ndarray and acc.__class__ is _ndarray and dt.__class__ is float
-                    and gyr.dtype.char == "d" and acc.dtype.char == "d" and H_MIN <= dt <= H_MAX):
+                    and gyr.dtype is _F8 and acc.dtype is _F8):
                 try:
                     rc = _stream_update(self._buf, gyr, acc, dt)
                 except Exception:  # e.g. a 2-D array: _update converts (or explains)
@@ -667,10 +668,10 @@ class DCMIMU:
         # both filters in one compiled call (the heading filter sees every sample once it started)
         if mag is None:
             mag = _NAN3
-        elif mag.__class__ is not _ndarray or mag.dtype.char != "d":
+        elif mag.__class__ is not _ndarray or mag.dtype is not _F8:
             mag = _vec3("mag", mag)
-        if (gyr.__class__ is not _ndarray or gyr.dtype.char != "d" or acc.__class__ is not _ndarray
-                or acc.dtype.char != "d" or dt.__class__ is not float or not (H_MIN <= dt <= H_MAX)):
+        if (gyr.__class__ is not _ndarray or gyr.dtype is not _F8 or acc.__class__ is not _ndarray
+                or acc.dtype is not _F8 or dt.__class__ is not float or not (H_MIN <= dt <= H_MAX)):
             rc = self._update(gyr, acc, dt)  # checks and converts (or explains), then the heading step
             self._mag_status = _hk.step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), float(dt))
             return rc

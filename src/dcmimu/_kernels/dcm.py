@@ -36,6 +36,10 @@ STATUS_RESTARTED = 3
 #: accelerometer reading past ACC_LIMIT means predict only.
 GYR_LIMIT = 1000.0
 ACC_LIMIT = 1.0e4
+#: Sample periods the filter accepts, s: from 1 MHz to about a day between samples (outside
+#: these the low-pass gains round to 0 or 1 and the state would not be finite).
+H_MIN = 1e-6
+H_MAX = 1e5
 
 # _nrt=False: these kernels allocate nothing, and without numba's reference counting the
 # stage functions can pass ``st`` and take views of it for free (with it, the atomic
@@ -1083,11 +1087,11 @@ def quat_from_state(c0, c1, c2, cy, sy, q):
 def stream_update(buf, g, a, h):
     """One streaming step on ``buf`` = state (ST_LEN) followed by configuration (CFG_LEN).
 
-    Returns the step status, -1 for wrong shapes, -2 for a non-finite or non-positive h.
+    Returns the step status, -1 for wrong shapes, -2 for h outside [H_MIN, H_MAX] (or NaN).
     """
     if g.shape[0] != 3 or a.shape[0] != 3:
         return -1
-    if not (h > 0.0 and h < math.inf):
+    if not (h >= H_MIN and h <= H_MAX):
         return -2
     return step(buf[:ST_LEN], buf[ST_LEN:], g[0], g[1], g[2], a[0], a[1], a[2], h)
 
