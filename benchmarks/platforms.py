@@ -8,10 +8,12 @@ of the bias prior and the bias hold.
 Cases: the two shared robot bags (../shared/data/vehicles, when present; reference = the
 IMU's own orientation) and the simulated platforms of ``dcmimu.simulate.platforms`` (vehicle,
 multirotor, handheld; consumer and industrial grade; 30-1000 Hz; seed 0). Per case:
-inclination RMSE, yaw-change RMSE (deg) and the largest bias error after the first 10 s of
-motion (deg/s; simulations) or the largest |bias| (bags). Then, per variant of Params(), the
-same over all cases, summarised: on how many simulated cases it is at least as good as VQF
-(inclination, yaw change), the median and worst bias error, and BROAD (shared nine trials):
+inclination RMSE, yaw-change RMSE (deg), yaw drift (deg/min: the slope of the unwrapped
+heading error, which keeps telling filters apart where the yaw-change RMSE saturates near
+104 deg) and the largest bias error after the first 10 s of motion (deg/s; simulations) or
+the largest |bias| (bags). Then, per variant of Params(), the same over all cases,
+summarised: on how many simulated cases it is at least as good as VQF (inclination, yaw
+change, yaw drift), the median and worst bias error, and BROAD (shared nine trials):
 mean inclination cold, with +7 deg/s cold, and from the first moving sample with +2 and +7
 deg/s.
 """
@@ -99,33 +101,36 @@ def main() -> None:
 
     def cell(s):
         b = s.bias_error if math.isfinite(s.bias_error) else (max(s.bias_max) if math.isfinite(s.bias_max[0]) else math.nan)
-        return f"{s.inclination:6.2f} {s.yaw_change:6.1f} {b:5.2f}"
+        return f"{s.inclination:6.2f} {s.yaw_change:6.1f} {s.yaw_drift:6.1f} {b:5.2f}"
 
     show = ["Params() (default)", "Params.paper()"] + list(vqf)
-    print(f"{'case':<32}" + "".join(f"{n[:20]:>22}" for n in show))
-    print(f"{'':<32}" + "".join(f"{'incl  yaw  bias':>22}" for _ in show))
+    print(f"{'case':<32}" + "".join(f"{n[:26]:>29}" for n in show))
+    print(f"{'':<32}" + "".join(f"{'incl  yaw  drift  bias':>29}" for _ in show))
     for c in tab.cases:
-        print(f"{c[:31]:<32}" + "".join(f"{cell(tab.scores[c][n]):>22}" for n in show))
+        print(f"{c[:31]:<32}" + "".join(f"{cell(tab.scores[c][n]):>29}" for n in show))
     print()
     sim_names = [c.name for c in sims]
-    print(f"{'variant':<42}{'incl<=VQF':>10}{'yaw<=VQF':>10}{'b err med':>10}{'worst':>8}   bags incl/yaw/|b|max")
+    print(f"{'variant':<42}{'incl<=VQF':>10}{'yaw<=VQF':>10}{'drift<=VQF':>11}{'b err med':>10}{'worst':>8}"
+          "   bags incl/yaw/|b|max")
     for name, p in variants():
         if vqf:
             inc = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in sim_names)
             yaw = sum(tab.scores[c][name].yaw_change <= tab.scores[c]["vqf"].yaw_change for c in sim_names)
+            dri = sum(tab.scores[c][name].yaw_drift <= tab.scores[c]["vqf"].yaw_drift for c in sim_names)
         else:
-            inc = yaw = -1
+            inc = yaw = dri = -1
         be = [tab.scores[c][name].bias_error for c in sim_names]
         bags = " ".join(f"{tab.scores[c][name].inclination:.2f}/{tab.scores[c][name].yaw_change:.1f}/"
                         f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in sim_names)
-        print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{np.median(be):>10.2f}{max(be):>8.2f}   "
+        print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{dri:>8}/{len(sim_names):<2}"
+              f"{np.median(be):>10.2f}{max(be):>8.2f}   "
               f"{bags}", flush=True)
         print(f"{'':<42}{broad_means(p)}", flush=True)
     if vqf:
         be = [tab.scores[c]["vqf"].bias_error for c in sim_names]
         bags = " ".join(f"{tab.scores[c]['vqf'].inclination:.2f}/{tab.scores[c]['vqf'].yaw_change:.1f}/"
                         f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in sim_names)
-        print(f"{'VQF':<42}{'':>20}{np.median(be):>10.2f}{max(be):>8.2f}   {bags}")
+        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}   {bags}")
 
 
 if __name__ == "__main__":

@@ -38,6 +38,25 @@ def test_truth_scores_zero_and_a_heading_offset_is_not_an_error(sim, tmp_path):
     assert s2.inclination == pytest.approx(2.0, abs=0.01)
 
 
+def test_yaw_drift_is_the_rate_of_a_heading_error_that_grows_even_past_a_full_turn(sim):
+    """An estimate that turns away from the reference about the vertical at 12 deg/s: the
+    drift is 720 deg/min, though the error wraps past +-180 deg (the yaw-change RMSE is stuck
+    near 100 deg there, whatever the rate); the reference itself drifts 0; a heading error
+    that comes and goes (a sine) drifts by about 0."""
+    case = rb.case_from_simulation("sim", sim)
+    t = sim.t - sim.t[0]
+
+    def turned(angle):
+        return quat_mul(np.column_stack((np.cos(angle / 2), 0 * angle, 0 * angle, np.sin(angle / 2))), sim.quat)
+
+    fast = rb.score(case, rb.Output(turned(np.radians(12.0) * t)))  # 360 deg over 30 s
+    assert fast.yaw_drift == pytest.approx(12.0 * 60, rel=1e-3)
+    assert 90.0 < fast.yaw_change < 120.0
+    assert rb.score(case, rb.Output(sim.quat)).yaw_drift < 1e-6
+    wobble = rb.score(case, rb.Output(turned(np.radians(20.0) * np.sin(2 * np.pi * t / 5.0))))
+    assert wobble.yaw_drift < 0.05 * 20.0 * 60 and wobble.yaw_change > 10.0
+
+
 def test_bias_measures(sim):
     """Largest |bias| per axis and when; with a true bias, the error after 10 s of motion and
     beyond the true offset's size."""

@@ -444,7 +444,9 @@ ref_qy, ref_qz (sensor to navigation, z up). A directory means every such file i
 \b
 Per file and estimator: inclination RMSE and yaw-change RMSE (deg; the heading offset at
 the first evaluated sample removed, so a 6-axis filter's relative yaw can be compared),
-and the largest |bias| on each axis (deg/s) with the time it happened. With --out: a
+the yaw drift (deg/min, the slope of the unwrapped heading error: it still ranks filters
+once a heading error has wrapped and its RMSE saturates near 104 deg), and the largest
+|bias| on each axis (deg/s) with the time it happened. With --out: a
 CSV, a JSON and, with --plot, a figure of yaw change and bias over time per file.
 Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-paper, and when installed
 (pip install 'dcmimu[compare]') vqf, vqf-offline, imufusion.

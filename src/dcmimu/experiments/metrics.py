@@ -27,7 +27,8 @@ class Errors:
 
 def error_angles(q_est: np.ndarray, q_ref: np.ndarray, mask: Optional[np.ndarray] = None,
                  remove_heading: str = "first") -> dict:
-    """Per-sample inclination, heading and total error (rad) over ``mask``.
+    """Per-sample inclination, heading and total error (rad) over ``mask``, and the heading
+    error signed and unwrapped (``heading_signed``: it grows past ±π as a drift goes on).
 
     ``remove_heading`` is "first" (offset at the first evaluated sample, as BROAD's 6-D
     comparisons in the issues), "mean" (circular mean offset) or "none".
@@ -51,11 +52,12 @@ def error_angles(q_est: np.ndarray, q_ref: np.ndarray, mask: Optional[np.ndarray
     else:
         raise ValueError(f"remove_heading must be 'first', 'mean' or 'none', got {remove_heading!r}")
     qe = quat_mul(quat_about_z(-off), qe)
+    signed = np.unwrap(2 * np.arctan2(qe[:, 3], qe[:, 0]))  # continuous through full turns
     w, z = np.abs(qe[:, 0]), qe[:, 3]
     incl = 2 * np.arccos(np.clip(np.sqrt(w * w + z * z), 0, 1))
     heading = 2 * np.arctan(np.abs(z / np.where(w == 0, np.finfo(float).tiny, w)))
     total = 2 * np.arccos(np.clip(w, 0, 1))
-    return dict(index=idx, inclination=incl, heading=heading, total=total)
+    return dict(index=idx, inclination=incl, heading=heading, total=total, heading_signed=signed)
 
 
 def rmse(q_est: np.ndarray, q_ref: np.ndarray, mask: Optional[np.ndarray] = None,

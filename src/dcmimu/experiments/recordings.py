@@ -9,6 +9,10 @@ estimate (:class:`Output`). :func:`score` measures, per case and estimator:
 - **yaw change** RMSE (deg): the heading error after removing the heading offset at the first
   evaluated sample, i.e. the error of the yaw *change* since then (6-axis filters have no
   absolute heading);
+- **yaw drift** (deg/min): the slope of the least-squares line through the signed heading
+  error, unwrapped (so a drift that has wrapped past ±180° keeps counting). Where the
+  heading error wraps, the yaw-change RMSE saturates near 104° (180°/√3, an error spread
+  evenly over the circle) and stops telling filters apart; the drift rate does not;
 - the largest |bias| per axis (deg/s) and when it happened (s);
 - with a known true bias (simulation): the largest bias error after the first 10 s of motion,
   and the largest beyond the true offset's own size (|b̂ − b| − |b|), both deg/s.
@@ -93,6 +97,7 @@ class Score:
     bias_error: float = math.nan
     bias_excess: float = math.nan
     n: int = 0
+    yaw_drift: float = math.nan
 
 
 def case_from_file(path: str | pathlib.Path, *, topic: Optional[str] = None) -> Case:
@@ -238,9 +243,13 @@ def score(case: Case, out: Output) -> Score:
     incl = float(np.degrees(np.sqrt(np.mean(e["inclination"] ** 2))))
     yaw = float(np.degrees(np.sqrt(np.mean(e["heading"] ** 2))))
     t = case.t - case.t[0]
+    te = t[e["index"]]
+    drift = math.nan
+    if te.size > 1 and te[-1] > te[0]:
+        drift = abs(float(np.polyfit(te, np.degrees(e["heading_signed"]), 1)[0])) * 60.0
     if out.bias is None:
         nan3 = (math.nan,) * 3
-        return Score(incl, yaw, nan3, nan3, n=int(e["index"].size))
+        return Score(incl, yaw, nan3, nan3, n=int(e["index"].size), yaw_drift=drift)
     b = np.degrees(np.abs(out.bias))
     k = np.argmax(b, axis=0)
     bmax = tuple(float(b[k[i], i]) for i in range(3))
@@ -252,7 +261,7 @@ def score(case: Case, out: Output) -> Score:
             d = np.degrees(np.abs(out.bias - case.bias_true))
             err = float(d[late].max())
             exc = float((d - np.degrees(np.abs(case.bias_true))).max())
-    return Score(incl, yaw, bmax, bt, err, exc, int(e["index"].size))
+    return Score(incl, yaw, bmax, bt, err, exc, int(e["index"].size), drift)
 
 
 @dataclass
@@ -269,6 +278,7 @@ class Table:
         for c in self.cases:
             for e, s in self.scores[c].items():
                 out.append(dict(case=c, estimator=e, inclination_deg=s.inclination, yaw_change_deg=s.yaw_change,
+                                yaw_drift_deg_per_min=s.yaw_drift,
                                 bias_max_x=s.bias_max[0], bias_max_y=s.bias_max[1], bias_max_z=s.bias_max[2],
                                 bias_max_t_x=s.bias_max_t[0], bias_max_t_y=s.bias_max_t[1],
                                 bias_max_t_z=s.bias_max_t[2], bias_error_after_10s=s.bias_error,
@@ -300,14 +310,15 @@ def _fmt(v: float, spec: str) -> str:
 
 def format_table(tab: Table) -> str:
     """Plain text: per case, one line per estimator."""
-    lines = ["inclination and yaw-change RMSE (deg); largest |bias| per axis (deg/s) and when (s); "
-             "bias error after 10 s of motion and beyond the true offset (deg/s, simulations)",
-             f"{'case':<34}{'estimator':<15}{'incl':>7}{'yaw chg':>9}   {'max |b| x, y, z (at s)':<40}"
+    lines = ["inclination and yaw-change RMSE (deg); yaw drift (deg/min); largest |bias| per axis (deg/s) "
+             "and when (s); bias error after 10 s of motion and beyond the true offset (deg/s, simulations)",
+             f"{'case':<34}{'estimator':<15}{'incl':>7}{'yaw chg':>9}{'drift':>8}   {'max |b| x, y, z (at s)':<40}"
              f"{'b err':>7}{'excess':>8}"]
     for c in tab.cases:
         for e, s in tab.scores[c].items():
             bm = ", ".join(f"{_fmt(b, '.2f')} ({_fmt(t, '.0f')})" for b, t in zip(s.bias_max, s.bias_max_t))
-            lines.append(f"{c[:33]:<34}{e:<15}{_fmt(s.inclination, '.2f'):>7}{_fmt(s.yaw_change, '.2f'):>9}   "
+            lines.append(f"{c[:33]:<34}{e:<15}{_fmt(s.inclination, '.2f'):>7}{_fmt(s.yaw_change, '.2f'):>9}"
+                         f"{_fmt(s.yaw_drift, '.1f'):>8}   "
                          f"{bm:<40}{_fmt(s.bias_error, '.2f'):>7}{_fmt(s.bias_excess, '.2f'):>8}")
     return "\n".join(lines)
 
@@ -332,7 +343,8 @@ def write_rows(out_dir: str | pathlib.Path, stem: str, rows: list[dict], **meta)
 def save(tab: Table, out_dir: str | pathlib.Path, stem: str = "recordings") -> list[pathlib.Path]:
     """``stem.csv`` and ``stem.json`` in ``out_dir``."""
     return write_rows(out_dir, stem, tab.rows(),
-                      units=dict(inclination_deg="deg", yaw_change_deg="deg", bias="deg/s", t="s"))
+                      units=dict(inclination_deg="deg", yaw_change_deg="deg", yaw_drift_deg_per_min="deg/min",
+                                 bias="deg/s", t="s"))
 
 
 def plot_case(case: Case, outputs: dict[str, Output], path: str | pathlib.Path) -> None:
