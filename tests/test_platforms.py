@@ -160,19 +160,19 @@ def test_sustained_excess_is_a_lasting_acceleration_not_motion_that_comes_and_go
 
 @pytest.mark.parametrize("platform", ["vehicle", "multirotor"])
 def test_horizontal_bias_is_learnt_slowly_while_the_vertical_one_is_held(platform):
-    """Consumer part (offsets up to 5 deg/s, no rest to measure them): the hold lets a tenth of
+    """Consumer part (offsets up to 5 deg/s, no rest to measure them): the hold lets a fifth of
     the correction of the horizontal bias components through (they tilt the estimate, and the
     accelerometer shows that tilt over time), so the inclination error falls by at least a
-    quarter and the error of those components (mean after the first 10 s: 1.0-1.3 against
-    2.0-2.8 deg/s) by at least a third against holding every component alike (the mechanism
-    removed); the vertical component stays held, so the shared robot bags' |b_z| bound holds
-    (test_recordings). (The largest error is the vertical offset's own size either way: no
-    reference tells a bias about gravity on these platforms.)"""
+    third (measured: 4.5 against 9.6 deg, 3.9 against 7.1) and the error of those components
+    (mean after the first 10 s: 0.8-0.9 against 2.1-2.9 deg/s) by almost half against holding
+    every component alike (the mechanism removed); the vertical component stays held, so the
+    shared robot bags' |b_z| bound holds (test_recordings). (The largest error is the vertical
+    offset's own size either way: no reference tells a bias about gravity on these platforms.)"""
     sim = platform_recording(platform, 100.0, "consumer", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
     alike = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.horizontal": 1.0}))
-    assert _inclination_rmse(on, sim) < 0.75 * _inclination_rmse(alike, sim)
-    assert _horizontal_bias_error(on, sim, 10.0) < 0.67 * _horizontal_bias_error(alike, sim, 10.0)
+    assert _inclination_rmse(on, sim) < 0.65 * _inclination_rmse(alike, sim)
+    assert _horizontal_bias_error(on, sim, 10.0) < 0.55 * _horizontal_bias_error(alike, sim, 10.0)
 
 
 def _horizontal_bias_error(res, sim, after_s):
@@ -265,12 +265,12 @@ def test_the_follow_weight_is_meaningful_from_the_first_windows(rate):
 def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
     """Industrial multirotor (its accelerometer reads the thrust along body z: it does not
     follow gravity, u about 0.95): the variance of the slow innovation raises R while it tilts,
-    so the inclination error stays below VQF 2.1.2's 3.33-3.35 deg there (measured 3.04-3.21);
-    without it (the mechanism removed) it is 4.2-4.3 deg."""
+    so the inclination error stays well below VQF 2.1.2's 3.33-3.35 deg there (measured
+    2.53-2.65); without it (the mechanism removed) it is 4.3-4.6 deg."""
     sim = platform_recording("multirotor", rate, "industrial", seed=0)
     on = estimate(sim.gyr, sim.acc, t=sim.t)
     off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(slow_innovation=None))
-    assert _inclination_rmse(on, sim) < 3.3 < 4.0 < _inclination_rmse(off, sim)
+    assert _inclination_rmse(on, sim) < 3.0 < 4.0 < _inclination_rmse(off, sim)
 
 
 def test_slow_innovation_stays_out_where_the_accelerometer_follows_gravity():

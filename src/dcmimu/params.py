@@ -294,15 +294,16 @@ class BiasHold(_Group):
     bias_std : float
         Rad/s (default 1 °/s). 0 = no fade.
     horizontal : float
-        0–1 (default 0.9): the part of the hold applied to the bias components across the
+        0–1 (default 0.8): the part of the hold applied to the bias components across the
         gravity direction c (the horizontal ones); the component along c is held in full.
         A bias about the vertical turns the sensor about gravity and leaves the tilt alone, so
         the accelerometer sees it only through what the turn does to the low-pass, which is
         exactly what a vehicle's centripetal acceleration fakes. A horizontal bias tilts the
         estimate, and over long times the accelerometer shows that tilt (its mean is gravity
-        once the velocity stops growing), so it is learnt on, at 1 − 0.9 = a tenth of the
-        speed: over ten times the averaging a vehicle's or a multirotor's accelerations
-        average out, a bias does not. 1 = the whole correction held alike (before).
+        once the velocity stops growing), so it is learnt on, at 1 − 0.8 = a fifth of the
+        speed: over five times the averaging a vehicle's or a multirotor's accelerations
+        average out, a bias does not (0.9, a tenth, before the slow-innovation variance kept
+        a multirotor's thrust out of the tilt; 1 = the whole correction held alike).
     open_above : float
         The follow weight w from which the hold is open (default 0.7); it is full at
         open_above − 0.4 and ramps in between. w is an estimate over finite windows: a sensor
@@ -321,7 +322,7 @@ class BiasHold(_Group):
     tilt_rate: float = math.radians(10.0)
     bias_std: float = math.radians(1.0)
     follow_s: float = 10.0
-    horizontal: float = 0.9
+    horizontal: float = 0.8
     open_above: float = 0.7
 
     SWITCH: ClassVar[str] = "fraction"
