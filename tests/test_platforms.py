@@ -213,16 +213,18 @@ def test_shared_robot_bags_meet_the_targets(bag):
 
 def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
     """Yaw change against the truth on the industrial vehicle (100 Hz, seed 0): the bias about
-    the vertical is held, so the heading drifts by the true offset's share only (under 30 deg
-    over the drive; VQF 2.1.2 drifts 58 deg there); without the hold the invented z bias
-    turns it by more than three times as much."""
+    the vertical is held, so the heading drifts by the true offset's share only (yaw-change
+    RMSE under 30 deg over the drive, VQF 2.1.2 58 deg; drift rate measured 0.2 deg/min, VQF
+    37); without the hold the invented z bias turns it by more than three times as much
+    (drift 278 deg/min)."""
     from dcmimu.experiments import recordings as R
 
     sim = platform_recording("vehicle", 100.0, "industrial", seed=0)
     case = R.case_from_simulation("vehicle", sim)
-    on = R.score(case, R.dcmimu_estimator(Params())(case)).yaw_change
-    off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None, slow_innovation=None))(case)).yaw_change
-    assert on < 30.0 and off > 3.0 * on
+    on = R.score(case, R.dcmimu_estimator(Params())(case))
+    off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None, slow_innovation=None))(case))
+    assert on.yaw_change < 30.0 and off.yaw_change > 3.0 * on.yaw_change
+    assert on.yaw_drift < 18.0 < 100.0 < off.yaw_drift
 
 
 def test_the_hold_opens_when_the_accelerometer_clearly_follows_gravity():
