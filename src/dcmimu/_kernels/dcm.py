@@ -229,7 +229,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         if math.isfinite(na) and na > 0.0:
             set_dcm(st, ax / na, ay / na, az / na)
             st[I_INIT] = 1.0
-            _reset_c_cov(st, cfg, n_states(st))  # c is now known to the accuracy of one sample
+            _reset_c_cov(st, cfg)  # c is now known to the accuracy of one sample
     if st[I_LPINIT] == 0.0 and acc_ok:
         st[I_M] = st[I_ALP] = ax
         st[I_M + 1] = st[I_ALP + 1] = ay
@@ -254,9 +254,10 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
 
 
 @njit(**_NB)
-def _reset_c_cov(st, cfg, n):
+def _reset_c_cov(st, cfg):
     """The rows of c in P: variance P_DCM2_ACCEL, uncorrelated (P_DCM2_ACCEL 0: unchanged)."""
     if cfg[C_P_DCM2_ACCEL] > 0.0:
+        n = n_states(st)
         for i in range(3):
             for j in range(i, n):
                 st[I_P + tri(i, j, n)] = cfg[C_P_DCM2_ACCEL] if j == i else 0.0
@@ -820,7 +821,7 @@ def _update_direct(st, cfg, P, K, r, y0, y1, y2):
 
 
 @njit(**_NB)
-def _start_from_mean(st, cfg, nine):
+def _start_from_mean(st, cfg):
     """Stage 8s (start.window_s): while the low-pass holds less than WSTART of data, c is its
     direction m/|m|, the gyroscope-turned mean of the samples so far, instead of an update."""
     m0 = st[I_M]
@@ -829,7 +830,7 @@ def _start_from_mean(st, cfg, nine):
     nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
     if nm > 0.0:
         set_dcm(st, m0 / nm, m1 / nm, m2 / nm)
-        _reset_c_cov(st, cfg, 9 if nine else 6)
+        _reset_c_cov(st, cfg)
 
 
 @njit(**_NB)
@@ -969,7 +970,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     status = STATUS_PREDICT_ONLY
     if acc_ok:
         if st[I_W] < st[I_WSTART]:
-            _start_from_mean(st, cfg, nine)
+            _start_from_mean(st, cfg)
         else:
             r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)
             _acc_update(st, cfg, r, nine, coupled and not raw_at_rest, not at_rest)
