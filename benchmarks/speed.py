@@ -3,8 +3,10 @@
     python benchmarks/speed.py [--repeat 7]
 
 Prints µs per sample (best of --repeat runs) on a BROAD trial when ../shared is present,
-else on the shipped sample tiled to the same length; and the compile time of the first call
-and the time a new process takes to its first result with the kernels cached.
+else on the shipped sample tiled to the same length, through the kernels the package uses
+(the ahead-of-time build when it is current, else numba's JIT); and the time a new process
+takes to its first result: as installed with an empty numba cache, through the JIT with an
+empty cache (a full compile), and through the JIT with its cache filled.
 """
 
 from __future__ import annotations
@@ -57,12 +59,18 @@ def main() -> None:
     import os
     import tempfile
 
-    with tempfile.TemporaryDirectory() as tmp:  # an empty numba cache: full compile
-        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
-        compile_s = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
-                                         text=True, env=env).stdout)
-    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)  # make sure the cache exists
-    cold = float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout)
+    def first_result(**env) -> float:
+        return float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                                    env=dict(os.environ, **env)).stdout)
+
+    from dcmimu._kernels import aot
+
+    with tempfile.TemporaryDirectory() as tmp:  # an empty numba cache
+        fresh = first_result(NUMBA_CACHE_DIR=tmp)  # with the ahead-of-time build if it is current
+    with tempfile.TemporaryDirectory() as tmp:  # an empty numba cache and numba's JIT: a full compile
+        compile_s = first_result(NUMBA_CACHE_DIR=tmp, DCMIMU_JIT="1")
+    first_result(DCMIMU_JIT="1")  # make sure the cache exists
+    cached = first_result(DCMIMU_JIT="1")
 
     import dcmimu
     from dcmimu.filter import _initial_state  # noqa: F401  (import cost outside the timings)
@@ -73,8 +81,10 @@ def main() -> None:
     mag = np.ascontiguousarray(mag)
     n = len(gyr)
     print(f"data: {name}, {n} samples at {rate:.1f} Hz")
-    print(f"new process to first result, empty cache (import + compile): {compile_s:.2f} s")
-    print(f"new process to first result, cached kernels: {cold:.2f} s")
+    print(f"kernels: {'ahead-of-time build ' + aot.active() if aot.active() else 'numba JIT (no current ahead-of-time build)'}")
+    print(f"new process to first result, empty numba cache, as installed: {fresh:.2f} s")
+    print(f"new process to first result, empty numba cache, JIT (DCMIMU_JIT=1, import + compile): {compile_s:.2f} s")
+    print(f"new process to first result, JIT with cached kernels: {cached:.2f} s")
 
     rows = []
     for label, params in (("dcmimu.estimate, Params()", dcmimu.Params()),
@@ -91,8 +101,13 @@ def main() -> None:
     outs = (np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)),
             np.empty((0, 6, 6)), np.empty(n, np.int8))
     h = np.full(n, 1.0 / rate)
-    t = best(lambda: _k.run_batch(_initial_state(params), cfg, gyr, acc, h, *outs), args.repeat)
+    run_batch = aot.native(_k.run_batch)
+    t = best(lambda: run_batch(_initial_state(params), cfg, gyr, acc, h, *outs), args.repeat)
     rows.append(("  kernel loop only, Params(), outputs preallocated", t / n * 1e6))
+    if aot.active():
+        _k.run_batch(_initial_state(params), cfg, gyr, acc, h, *outs)  # compile outside the timing
+        t = best(lambda: _k.run_batch(_initial_state(params), cfg, gyr, acc, h, *outs), args.repeat)
+        rows.append(("  the same through numba's JIT dispatcher", t / n * 1e6))
     try:
         from vqf import VQF
 

@@ -99,7 +99,7 @@ def test_first_run_says_once_that_it_compiles(tmp_path, monkeypatch):
 
     p, *_ = _csv(tmp_path)
     for cached, expect in ((False, True), (True, False)):
-        monkeypatch.setattr(fm, "kernels_compiled", lambda heading=True, c=cached: c)
+        monkeypatch.setattr(fm, "kernels_compiled", lambda heading=True, sweep=False, c=cached: c)
         try:
             runner = CliRunner(mix_stderr=False)  # click 8.1
         except TypeError:
@@ -114,12 +114,12 @@ def test_first_run_says_once_that_it_compiles(tmp_path, monkeypatch):
 
 
 def test_kernels_compiled_looks_at_the_cache(tmp_path):
-    """An empty numba cache directory means the filter is not compiled yet (checked in a new
-    process, as a user's first run would be)."""
+    """Without the ahead-of-time build (DCMIMU_JIT=1), an empty numba cache directory means the
+    filter is not compiled yet (checked in a new process, as a user's first run would be)."""
     import subprocess
     import sys
 
     code = "import dcmimu.filter as f; print(f.kernels_compiled())"
-    env = dict(__import__("os").environ, NUMBA_CACHE_DIR=str(tmp_path / "empty"))
+    env = dict(__import__("os").environ, NUMBA_CACHE_DIR=str(tmp_path / "empty"), DCMIMU_JIT="1")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.stdout.strip() == "False", out.stderr

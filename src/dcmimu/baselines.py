@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dcmimu._kernels import baselines as _kb
+from dcmimu._kernels.aot import native as _native
 from dcmimu.errors import InputError
 from dcmimu.filter import prepare_inputs
 from dcmimu.orientation import dcm_from_quat, euler_from_quat, quat_from_euler
@@ -66,7 +67,11 @@ def _prepare(gyr, acc, rate, dt, t, init):
             q = quat_from_euler(np.arctan2(ay, az), np.arctan2(-ax, np.hypot(ay, az)), 0.0)
     elif init != "identity":
         raise InputError(f"init must be 'accel' or 'identity', got {init!r}")
-    return g, a, h, q
+    return g, a, h, np.ascontiguousarray(q, dtype=np.float64)
+
+
+_madgwick_run = _native(_kb.madgwick_run)
+_mahony_run = _native(_kb.mahony_run)
 
 
 def _result(q_out, bias, status, h, gains: dict) -> BaselineResult:
@@ -87,7 +92,7 @@ def madgwick(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     g, a, h, q = _prepare(gyr, acc, rate, dt, t, init)
     out = np.empty((g.shape[0], 4))
     status = np.empty(g.shape[0], dtype=np.int8)
-    _kb.madgwick_run(q, g, a, h, float(beta), out, status)
+    _madgwick_run(q, g, a, h, float(beta), out, status)
     return _result(out, np.zeros((g.shape[0], 3)), status, h, dict(beta=float(beta)))
 
 
@@ -107,5 +112,5 @@ def mahony(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     out = np.empty((n, 4))
     b_out = np.empty((n, 3))
     status = np.empty(n, dtype=np.int8)
-    _kb.mahony_run(q, np.zeros(3), g, a, h, float(kp), float(ki), out, b_out, status)
+    _mahony_run(q, np.zeros(3), g, a, h, float(kp), float(ki), out, b_out, status)
     return _result(out, -b_out, status, h, dict(kp=float(kp), ki=float(ki)))

@@ -253,7 +253,7 @@ def main(ctx: click.Context) -> None:
 
     if ctx.invoked_subcommand in _FILTER_COMMANDS:  # said when the filter is first run, if it must compile
         _filter.on_first_compile = lambda: click.echo(
-            "dcmimu: compiling the filter for this machine (first run only, about 20 s) ...", err=True)
+            "dcmimu: compiling the filter for this machine (first run only, about 30 s) ...", err=True)
 
 
 @main.command(epilog=EXAMPLES_RUN)

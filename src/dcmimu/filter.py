@@ -24,6 +24,8 @@ from dcmimu import heading as _heading
 from dcmimu._kernels import dcm as _k
 from dcmimu._kernels import heading as _hk
 from dcmimu._kernels import smoother as _sm
+from dcmimu._kernels.aot import compiled as _aot_compiled
+from dcmimu._kernels.aot import native as _native
 from dcmimu.errors import InputError, TimingWarning, UnitsWarning
 from dcmimu.heading import HeadingParams
 from dcmimu.params import Params
@@ -142,23 +144,29 @@ class Result:
 on_first_compile: Optional[Callable[[], None]] = None
 
 
-def before_kernels(heading: bool = False) -> None:
+def before_kernels(heading: bool = False, sweep: bool = False) -> None:
     """Call :data:`on_first_compile` (once) if the filters about to run (the heading filter's
-    too with ``heading``) still have to be compiled."""
+    too with ``heading``, the parallel parameter sweep with ``sweep``) still have to be compiled."""
     global on_first_compile
     cb = on_first_compile
-    if cb is not None and not kernels_compiled(heading):
+    if cb is not None and not kernels_compiled(heading, sweep):
         on_first_compile = None
         cb()
 
 
-def kernels_compiled(heading: bool = True) -> bool:
-    """Whether the compiled filters (the DCM filter, and with ``heading`` the heading filter)
-    are already in numba's on-disk cache for this machine, so that the first call does not
-    compile them (about 20 s on a new machine). True when it cannot be told."""
+def kernels_compiled(heading: bool = True, sweep: bool = False) -> bool:
+    """Whether the filters about to run (the DCM filter; with ``heading`` the heading filter,
+    with ``sweep`` the parameter sweep) need no compiling: the ahead-of-time build is in use
+    (:mod:`dcmimu._kernels.aot`; never for the sweep), or they are in numba's on-disk cache for
+    this machine. Otherwise the first call compiles them (about 25 s on a new machine). True
+    when it cannot be told."""
+    jit = [] if _aot_compiled is not None else [_k.run_batch] + ([_hk.run_batch] if heading else [])
+    if sweep:
+        from dcmimu._kernels.sweep import sweep as _sweep
+
+        jit.append(_sweep)
     try:  # numba internals: guarded
-        indexes = [fn._cache._cache_file._index_path for fn in ((_k.run_batch, _hk.run_batch) if heading
-                                                                 else (_k.run_batch,))]
+        indexes = [fn._cache._cache_file._index_path for fn in jit]
     except AttributeError:
         return True
     return all(os.path.exists(i) for i in indexes)
@@ -179,9 +187,9 @@ def _config(params: Optional[Params], init: str) -> tuple[Params, np.ndarray]:
 def _initial_state(params: Params) -> np.ndarray:
     st = np.zeros(_k.ST_LEN)
     x0 = np.asarray(params.x0, dtype=np.float64)
-    _k.init_state(st, x0[:3].copy(), x0[3:].copy(), params.p_dcm2_init, params.p_bias2_init)
+    _init_state(st, x0[:3].copy(), x0[3:].copy(), float(params.p_dcm2_init), float(params.p_bias2_init))
     if params.gyr_scale is not None:  # the 9-state covariance from the start (valid before any step)
-        _k.init_cov9(st, params.gyr_scale.std ** 2)
+        _init_cov9(st, float(params.gyr_scale.std) ** 2)
     return st
 
 
@@ -460,7 +468,7 @@ def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
-        _k.run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_euler[s:e],
+        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_euler[s:e],
                      out_q[s:e], out_a[s:e], out_P[s:e] if cov else out_P, status[s:e])
         if progress is not None:
             progress(e, n)
@@ -501,7 +509,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
-        _sm.forward(st, cfg, g[s:e], a[s:e], h[s:e], xm[s:e], Pm[s:e], Fr[s:e], xp[s:e], Pp[s:e], hf[s:e],
+        _sm_forward(st, cfg, g[s:e], a[s:e], h[s:e], xm[s:e], Pm[s:e], Fr[s:e], xp[s:e], Pp[s:e], hf[s:e],
                     status[s:e])
         if progress is not None:
             progress(e // 2, n)
@@ -512,11 +520,11 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     # backward pass takes a vehicle's turns for a z bias: 116 deg of yaw drift instead of 16 on
     # the simulated industrial vehicle); not the horizontal components, which the smoothing of c
     # leans on (held too, the shared Husky bag's smoothed inclination went 0.44 -> 0.82 deg)
-    _sm.backward(xm, Pm, Fr, xp, Pp, hf, 0.0, status, xs, pd, Ps)
+    _sm_backward(xm, Pm, Fr, xp, Pp, hf, 0.0, status, xs, pd, Ps)
     del xm, Pm, Fr, xp, Pp
     euler = np.empty((n, 3))
     q = np.empty((n, 4))
-    _sm.yaw_pass(xs, g, h, status, euler, q)
+    _sm_yaw_pass(xs, g, h, status, euler, q)
     if progress is not None:
         progress(n, n)
     acc_ng = a - params.g0 * xs[:, :3]
@@ -576,7 +584,19 @@ def _raw_from_state(state: FilterState, cfg: np.ndarray) -> np.ndarray:
 _ndarray = np.ndarray
 _F8 = np.dtype(np.float64)  # numpy's one native float64 dtype: `arr.dtype is _F8` is the cheapest test
 _NAN3 = np.full(3, np.nan)
-_stream_update = _k.stream_update  # one attribute lookup less per streamed sample
+# the kernels this module calls: ahead-of-time compiled when that build is current (see
+# dcmimu._kernels.aot; they then take exactly the types below, which every call site passes)
+_run_batch = _native(_k.run_batch)
+_stream_update = _native(_k.stream_update)
+_init_state = _native(_k.init_state)
+_init_cov9 = _native(_k.init_cov9)
+_quat_from_state = _native(_k.quat_from_state)
+_sm_forward = _native(_sm.forward)
+_sm_backward = _native(_sm.backward)
+_sm_yaw_pass = _native(_sm.yaw_pass)
+_hk_stream_update = _native(_hk.stream_update)
+_hk_step = _native(_hk.step)
+_hk_absolute = _native(_hk.absolute)
 
 
 def _vec3(name: str, v: ArrayLike) -> np.ndarray:
@@ -651,11 +671,8 @@ class DCMIMU:
             # the fast path: float64 numpy arrays and a float period go straight to the kernel
             # (the kernel checks the shapes and that H_MIN <= dt <= H_MAX: rc < 0 otherwise)
             if (gyr.__class__ is _ndarray and acc.__class__ is _ndarray and dt.__class__ is float
-                    and gyr.dtype is _F8 and acc.dtype is _F8):
-                try:
-                    rc = _stream_update(self._buf, gyr, acc, dt)
-                except Exception:  # e.g. a 2-D array: _update converts (or explains)
-                    rc = -1
+                    and gyr.dtype is _F8 and acc.dtype is _F8 and gyr.ndim == 1 and acc.ndim == 1):
+                rc = _stream_update(self._buf, gyr, acc, dt)
                 if rc >= 0:
                     return rc
             return self._update(gyr, acc, dt)
@@ -668,19 +685,15 @@ class DCMIMU:
         # both filters in one compiled call (the heading filter sees every sample once it started)
         if mag is None:
             mag = _NAN3
-        elif mag.__class__ is not _ndarray or mag.dtype is not _F8:
+        elif mag.__class__ is not _ndarray or mag.dtype is not _F8 or mag.ndim != 1:
             mag = _vec3("mag", mag)
-        if (gyr.__class__ is not _ndarray or gyr.dtype is not _F8 or acc.__class__ is not _ndarray
-                or acc.dtype is not _F8 or dt.__class__ is not float or not (H_MIN <= dt <= H_MAX)):
+        if (gyr.__class__ is not _ndarray or gyr.dtype is not _F8 or gyr.ndim != 1
+                or acc.__class__ is not _ndarray or acc.dtype is not _F8 or acc.ndim != 1
+                or dt.__class__ is not float or not (H_MIN <= dt <= H_MAX)):
             rc = self._update(gyr, acc, dt)  # checks and converts (or explains), then the heading step
-            self._mag_status = _hk.step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), float(dt))
+            self._mag_status = _hk_step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), float(dt))
             return rc
-        try:
-            rc, self._mag_status = _hk.stream_update(self._buf, self._hs, self._hc, self._hq, gyr, acc, mag, dt)
-        except Exception:
-            rc = self._update(_vec3("gyr", gyr), _vec3("acc", acc), dt)
-            self._mag_status = _hk.step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), dt)
-            return rc
+        rc, self._mag_status = _hk_stream_update(self._buf, self._hs, self._hc, self._hq, gyr, acc, mag, dt)
         if rc < 0:
             if rc == -1:
                 raise InputError(f"gyr, acc and mag must be 3 numbers each, got shapes {np.shape(gyr)}, "
@@ -690,7 +703,7 @@ class DCMIMU:
 
     def __q_rel(self) -> np.ndarray:
         st = self._st
-        _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], self._hq)
+        _quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], self._hq)
         if self._hq[0] < 0.0:
             self._hq *= -1.0
         return self._hq
@@ -698,9 +711,9 @@ class DCMIMU:
     def _update(self, gyr: ArrayLike, acc: ArrayLike, dt: float) -> int:
         # fast path: float64 numpy arrays go straight to the kernel (one compiled version);
         # anything else is converted (or refused) first
-        if gyr.__class__ is not _ndarray or gyr.dtype.char != "d":
+        if gyr.__class__ is not _ndarray or gyr.dtype is not _F8 or gyr.ndim != 1:
             gyr = _vec3("gyr", gyr)
-        if acc.__class__ is not _ndarray or acc.dtype.char != "d":
+        if acc.__class__ is not _ndarray or acc.dtype is not _F8 or acc.ndim != 1:
             acc = _vec3("acc", acc)
         if dt.__class__ is not float:
             try:
@@ -709,10 +722,7 @@ class DCMIMU:
                 raise InputError(f"dt must be a number of seconds, got {dt!r}") from None
         if not (H_MIN <= dt <= H_MAX):
             raise InputError(f"dt must be between {H_MIN:g} and {H_MAX:g} s, got {dt!r}")
-        try:
-            rc = _k.stream_update(self._buf, gyr, acc, dt)
-        except Exception:  # e.g. a 2-D array: convert (or explain) and try again
-            rc = _k.stream_update(self._buf, _vec3("gyr", gyr), _vec3("acc", acc), dt)
+        rc = _stream_update(self._buf, gyr, acc, dt)
         if rc < 0:
             if rc == -2:
                 raise InputError(f"dt must be finite and > 0, got {dt!r}")
@@ -778,13 +788,13 @@ class DCMIMU:
         """Quaternion (w, x, y, z), sensor → navigation (ENU once a magnetometer sample was given)."""
         st = self._st
         q = np.empty(4)
-        _k.quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], q)
+        _quat_from_state(st[_k.I_C], st[_k.I_C + 1], st[_k.I_C + 2], st[_k.I_CY], st[_k.I_SY], q)
         if self._hs[_hk.J_INIT] == 0.0:
             return q
         if q[0] < 0.0:
             q *= -1.0
         out = np.empty(4)
-        _hk.absolute(self._hs, q, self._heading.declination, out)
+        _hk_absolute(self._hs, q, float(self._heading.declination), out)
         return out
 
     @property

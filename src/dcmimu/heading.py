@@ -35,11 +35,14 @@ from typing import Optional
 import numpy as np
 
 from dcmimu._kernels import heading as _hk
+from dcmimu._kernels.aot import native as _native
 from dcmimu.errors import InputError
 
 #: Status of the magnetometer per sample (``Result.mag_status``).
 MAG_USED, MAG_DISTURBED, MAG_MISSING, MAG_HARD_IRON, MAG_NEW_FIELD = (
     _hk.USED, _hk.DISTURBED, _hk.NO_MAG, _hk.HARD_IRON, _hk.NEW_FIELD)
+
+_run_batch = _native(_hk.run_batch)  # ahead-of-time compiled when current (dcmimu._kernels.aot)
 
 
 @dataclass(frozen=True)
@@ -247,14 +250,21 @@ def run(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[Hea
         A kernel state to continue from (``HeadingRun.state``).
     """
     params = params or HeadingParams()
-    n = q_rel.shape[0]
+    q_rel = np.ascontiguousarray(q_rel, dtype=np.float64)
+    mag = np.ascontiguousarray(mag, dtype=np.float64)
+    dt = np.ascontiguousarray(dt, dtype=np.float64)
+    n = q_rel.shape[0] if q_rel.ndim == 2 else -1
+    if q_rel.shape != (n, 4) or mag.shape != (n, 3) or dt.shape != (n,):
+        raise InputError(f"q_rel, mag and dt must have shapes (N, 4), (N, 3) and (N,), got "
+                         f"{q_rel.shape}, {mag.shape} and {dt.shape}")
     hs = np.zeros(_hk.HST_LEN) if state is None else np.array(state, dtype=np.float64)
+    if hs.shape != (_hk.HST_LEN,):
+        raise InputError(f"state must have {_hk.HST_LEN} entries, got shape {hs.shape}")
     out_q = np.empty((n, 4))
     delta = np.empty(n)
     std = np.empty(n)
     status = np.empty(n, dtype=np.int8)
-    _hk.run_batch(hs, params.to_array(), np.ascontiguousarray(q_rel), mag, np.ascontiguousarray(dt),
-                  params.declination, out_q, delta, std, status)
+    _run_batch(hs, params.to_array(), q_rel, mag, dt, float(params.declination), out_q, delta, std, status)
     return HeadingRun(out_q, delta - params.declination, std, status, hs)
 
 

@@ -79,7 +79,7 @@ def _sweep_one(param_dicts: list, arrays, parallel: bool = True) -> np.ndarray:
     from dcmimu._kernels.sweep import sweep, sweep_serial
     from dcmimu.filter import before_kernels
 
-    before_kernels()
+    before_kernels(sweep=parallel)
     from dcmimu.filter import _config, _initial_state
 
     ps = [Params.from_dict(d) for d in param_dicts]

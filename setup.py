@@ -1,0 +1,57 @@
+"""Build step: compile the filter kernels ahead of time (see src/dcmimu/_kernels/aot.py).
+
+Everything else about the package is in pyproject.toml. The extension ``dcmimu._kernels._aot``
+is compiled by numba.pycc for this machine's CPU (about 30 s). If that fails (no C compiler,
+say) the package installs without it and numba compiles the kernels on first use instead;
+``DCMIMU_NO_AOT=1`` skips the step on purpose.
+"""
+
+import importlib
+import os
+import pathlib
+import sys
+import tempfile
+import types
+
+from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+
+AOT = "dcmimu._kernels._aot"
+SRC = pathlib.Path(__file__).resolve().parent / "src"
+
+
+def _kernel_modules():
+    """Import dcmimu._kernels from the source tree without dcmimu/__init__.py (whose
+    dependencies the build environment does not have)."""
+    pkg = types.ModuleType("dcmimu")
+    pkg.__path__ = [str(SRC / "dcmimu")]
+    sys.modules.setdefault("dcmimu", pkg)
+    return importlib.import_module("dcmimu._kernels.aot")
+
+
+class BuildKernels(build_ext):
+    def build_extension(self, ext):
+        if ext.name != AOT:
+            return super().build_extension(ext)
+        if os.environ.get("DCMIMU_NO_AOT", "") not in ("", "0"):
+            print("dcmimu: DCMIMU_NO_AOT is set: the kernels will compile on first use", file=sys.stderr)
+            return
+        target = pathlib.Path(self.get_ext_fullpath(ext.name))
+        print("dcmimu: compiling the filter kernels ahead of time (about 30 s)", file=sys.stderr)
+        # numba's own cache of this build stays out of the source tree
+        os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="dcmimu-build-"))
+        try:
+            _kernel_modules().build(target)
+        except Exception as exc:  # the package works without it: numba compiles on first use
+            print(f"dcmimu: the ahead-of-time build failed ({type(exc).__name__}: {exc}); the kernels "
+                  "will compile on first use instead", file=sys.stderr)
+
+    def get_outputs(self):
+        # an extension that was not built (failed or skipped) is not an output
+        return [p for p in super().get_outputs() if os.path.exists(p) or not p.endswith(self._aot_name())]
+
+    def _aot_name(self):
+        return os.path.basename(self.get_ext_filename(AOT))
+
+
+setup(ext_modules=[Extension(AOT, sources=[], optional=True)], cmdclass={"build_ext": BuildKernels})
