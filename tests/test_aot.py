@@ -2,11 +2,12 @@
 
 An ahead-of-time function misreads arguments of any other type than its declared signature,
 so the first test runs every kernel that Python calls through numba's JIT (DCMIMU_JIT=1, a
-new process) and checks that numba saw exactly the declared types. The second checks that
+new process), records the numba types of the arguments of every call from the package's
+Python modules, and checks them against the declared signatures. The second checks that
 the ahead-of-time build, when it is in use, gives bit for bit the JIT's results.
 
 Run as a script (``python tests/test_aot.py OUT.npz``) it writes the workload's results and
-the signatures numba compiled.
+the argument types it recorded.
 """
 
 import json
@@ -59,14 +60,36 @@ def workload() -> dict:
     return out
 
 
-def _jit_signatures() -> dict:
+def _record_python_calls() -> dict:
+    """Wrap every exported kernel where the package's Python modules hold it (with the JIT,
+    the numba dispatcher itself) so that the numba types of each call's arguments are kept:
+    {"module.name": set of signature strings}."""
     import importlib
 
-    sigs = {}
+    import numba
+
+    import dcmimu.baselines
+    import dcmimu.filter
+    import dcmimu.heading
+
+    seen = {}
+    by_id = {}
     for module, name, _ in aot.EXPORTS:
         fn = getattr(importlib.import_module(f"dcmimu._kernels.{module}"), name)
-        sigs[f"{module}.{name}"] = [str(s) for s in fn.nopython_signatures]
-    return sigs
+        by_id[id(fn)] = (f"{module}.{name}", fn)
+        seen[f"{module}.{name}"] = set()
+
+    def recorder(key, fn):
+        def call(*args):
+            seen[key].add("(" + ", ".join(repr(numba.typeof(a)) for a in args) + ")")
+            return fn(*args)
+        return call
+
+    for mod in (dcmimu.filter, dcmimu.heading, dcmimu.baselines):
+        for attr, value in list(vars(mod).items()):
+            if id(value) in by_id:
+                setattr(mod, attr, recorder(*by_id[id(value)]))
+    return seen
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +120,8 @@ def test_callers_pass_exactly_the_declared_types(jit_run):
         seen = sigs[f"{module}.{name}"]
         assert seen, f"{module}.{name} is declared but the workload never called it"
         want = _arg_types(declared)
-        for s in seen:  # each signature numba compiled for a call from Python
-            got = _arg_types(s.split(" -> ")[0])
+        for s in seen:  # the argument types of each call from Python
+            got = _arg_types(s)
             assert len(got) == len(want), (module, name, s)
             for i, (gt, wt) in enumerate(zip(got, want)):
                 if isinstance(wt, types.Array):
@@ -143,6 +166,7 @@ def test_every_export_is_a_kernel_with_its_own_name():
 
 
 if __name__ == "__main__":
+    calls = _record_python_calls()
     res = workload()
-    res["signatures"] = np.array(json.dumps(_jit_signatures()))
+    res["signatures"] = np.array(json.dumps({k: sorted(v) for k, v in calls.items()}))
     np.savez(sys.argv[1], **res)
