@@ -603,12 +603,12 @@ def _vec3(name: str, v: ArrayLike) -> np.ndarray:
     if np.iscomplexobj(v):
         raise InputError(f"{name} must be real numbers, got complex values")
     try:
-        arr = np.ascontiguousarray(v, dtype=np.float64)
+        arr = np.asarray(v, dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be 3 numbers, got {v!r}") from None
     if arr.shape != (3,):
         raise InputError(f"{name} must be 3 numbers, got shape {arr.shape}")
-    return arr
+    return np.ascontiguousarray(arr)
 
 
 class DCMIMU:
