@@ -49,6 +49,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  no bias hold (nor slow-innovation R)", D.replace(bias_hold=None, slow_innovation=None)),
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),
+        ("  rest under vibration (acc 2, drift 0.3)", D.replace(rest=D.rest.replace(acc_thresh=2.0, acc_drift=0.3))),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),
         ("  previous default (prior 20, no hold)", D.replace(p_bias2_init=math.radians(20.0) ** 2, bias_hold=None, slow_innovation=None,
                                                             sustained=None, start=None)),
