@@ -1,7 +1,7 @@
 """Build step: compile the filter kernels ahead of time (see src/dcmimu/_kernels/aot.py).
 
 Everything else about the package is in pyproject.toml. The extension ``dcmimu._kernels._aot``
-is compiled by numba.pycc for this machine's CPU (about 30 s). If that fails (no C compiler,
+is compiled by numba.pycc for this machine's CPU (about a minute). If that fails (no C compiler,
 say) the package installs without it and numba compiles the kernels on first use instead;
 ``DCMIMU_NO_AOT=1`` skips the step on purpose.
 """
@@ -37,7 +37,7 @@ class BuildKernels(build_ext):
             print("dcmimu: DCMIMU_NO_AOT is set: the kernels will compile on first use", file=sys.stderr)
             return
         target = pathlib.Path(self.get_ext_fullpath(ext.name))
-        print("dcmimu: compiling the filter kernels ahead of time (about 30 s)", file=sys.stderr)
+        print("dcmimu: compiling the filter kernels ahead of time (about a minute)", file=sys.stderr)
         # numba's own cache of this build stays out of the source tree
         os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="dcmimu-build-"))
         try:
