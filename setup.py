@@ -17,6 +17,7 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 AOT = "dcmimu._kernels._aot"
+BUILD_ERROR = "_aot_build_error.txt"
 SRC = pathlib.Path(__file__).resolve().parent / "src"
 
 
@@ -40,11 +41,15 @@ class BuildKernels(build_ext):
         print("dcmimu: compiling the filter kernels ahead of time (about a minute)", file=sys.stderr)
         # numba's own cache of this build stays out of the source tree
         os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="dcmimu-build-"))
+        # why the last build failed, kept beside the kernel sources (tests/test_aot.py reports it)
+        failed = SRC / "dcmimu" / "_kernels" / BUILD_ERROR
         try:
             _kernel_modules().build(target)
+            failed.unlink(missing_ok=True)
         except Exception as exc:  # the package works without it: numba compiles on first use
             print(f"dcmimu: the ahead-of-time build failed ({type(exc).__name__}: {exc}); the kernels "
                   "will compile on first use instead", file=sys.stderr)
+            failed.write_text(f"{type(exc).__name__}: {exc}\n", encoding="utf-8")
 
     def get_outputs(self):
         # an extension that was not built (failed or skipped) is not an output

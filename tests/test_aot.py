@@ -142,6 +142,22 @@ def test_ahead_of_time_build_equals_the_jit_bit_for_bit(jit_run):
         np.testing.assert_array_equal(here[key], jit[key], err_msg=key)
 
 
+def test_the_install_built_the_kernels_ahead_of_time():
+    """When setup.py tried the build and it failed, say why (a C compiler missing is a skip:
+    the package then works through the JIT by design)."""
+    import shutil
+    import sysconfig
+
+    failed = aot.HERE / "_aot_build_error.txt"
+    if failed.exists():
+        cc = (sysconfig.get_config_var("CC") or "cc").split()[0]
+        if shutil.which(cc) is None:
+            pytest.skip(f"no C compiler ({cc}) for the ahead-of-time build; the JIT serves")
+        pytest.fail("the ahead-of-time build failed at install: " + failed.read_text(encoding="utf-8"))
+    if not list(aot.HERE.glob(aot.MODULE + ".*")):
+        pytest.skip("no ahead-of-time build here (DCMIMU_NO_AOT at install, or not installed by setup.py)")
+
+
 def test_an_edited_kernel_falls_back_to_the_jit(monkeypatch):
     """A build from other kernel sources is not used (its functions would be another filter)."""
     current = aot._load() is not None
