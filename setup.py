@@ -51,12 +51,5 @@ class BuildKernels(build_ext):
                   "will compile on first use instead", file=sys.stderr)
             failed.write_text(f"{type(exc).__name__}: {exc}\n", encoding="utf-8")
 
-    def get_outputs(self):
-        # an extension that was not built (failed or skipped) is not an output
-        return [p for p in super().get_outputs() if os.path.exists(p) or not p.endswith(self._aot_name())]
-
-    def _aot_name(self):
-        return os.path.basename(self.get_ext_filename(AOT))
-
 
 setup(ext_modules=[Extension(AOT, sources=[], optional=True)], cmdclass={"build_ext": BuildKernels})
