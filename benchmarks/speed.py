@@ -32,6 +32,10 @@ def best(fn, repeat):
     return min(times)
 
 
+def _read_all(res) -> None:
+    res.quat, res.roll, res.pitch
+
+
 def load():
     import dcmimu.experiments.demo as demo
     from dcmimu.io import read
@@ -92,14 +96,17 @@ def main() -> None:
                           ("dcmimu.estimate, Params.paper()", dcmimu.Params.paper())):
         t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, params=params), args.repeat)
         rows.append((label, t / n * 1e6))
+        # quat, roll and pitch are made when first read: the same with all three read
+        t = best(lambda: _read_all(dcmimu.estimate(gyr, acc, rate=rate, params=params)), args.repeat)
+        rows.append(("  the same, then .quat, .roll and .pitch read", t / n * 1e6))
     # the compiled loop alone, outputs allocated once (what estimate adds is input checks,
     # allocation of the result arrays and the unit plausibility check)
     from dcmimu._kernels import dcm as _k
     from dcmimu.filter import _config
 
     params, cfg = _config(dcmimu.Params(), "accel")
-    outs = (np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)),
-            np.empty((0, 6, 6)), np.empty(n, np.int8))
+    outs = (np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((0, 6, 6)),
+            np.empty(n, np.int8))
     h = np.full(n, 1.0 / rate)
     run_batch = aot.native(_k.run_batch)
     t = best(lambda: run_batch(_initial_state(params), cfg, gyr, acc, h, *outs), args.repeat)
@@ -178,7 +185,9 @@ def main() -> None:
         print(f"{label:<55}{v:>10.3f}")
     d = dict(rows)
     if "vqf.VQF(Ts).updateBatch" in d:
-        print(f"\nbatch ratio dcmimu/VQF: {d['dcmimu.estimate, Params()'] / d['vqf.VQF(Ts).updateBatch']:.2f}")
+        vq = d['vqf.VQF(Ts).updateBatch']
+        print(f"\nbatch ratio dcmimu/VQF: {d['dcmimu.estimate, Params()'] / vq:.2f} "
+              f"(paper(): {d['dcmimu.estimate, Params.paper()'] / vq:.2f})")
         print(f"batch ratio dcmimu/VQF with mag: {d['dcmimu.estimate, Params(), with mag (9D)'] / d['vqf.VQF(Ts).updateBatch with mag (9D)']:.2f}")
     k = "imufusion.Ahrs.update_no_magnetometer (Python loop)"
     if k in d:

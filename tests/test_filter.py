@@ -205,6 +205,22 @@ def test_streaming_equals_batch_bit_for_bit():
                 assert f.yaw == res.yaw[k] and f.roll == res.roll[k] and f.pitch == res.pitch[k]
 
 
+def test_derived_outputs_agree_with_the_recorded_state():
+    """quat, roll and pitch are made from dcm and yaw after the loop (when first read): the
+    quaternion's third row of R is c, its yaw is res.yaw, and a second read is the same array."""
+    gyr, acc, dt, _ = synthetic_motion(n=2000, seed=12)
+    for smooth in (False, True):
+        res = estimate(gyr, acc, dt=dt, smooth=smooth)
+        w, x, y, z = res.quat.T
+        third = np.column_stack((2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+        np.testing.assert_allclose(third, res.dcm, atol=1e-12)
+        yaw_q = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        np.testing.assert_allclose(np.angle(np.exp(1j * (yaw_q - res.yaw))), 0.0, atol=1e-9)
+        np.testing.assert_allclose(res.roll, np.arctan2(res.dcm[:, 1], res.dcm[:, 2]), atol=0)
+        assert res.quat is res.quat and res.roll.base is res.pitch.base
+        assert len(res) == len(gyr)
+
+
 def test_batch_chunks_do_not_change_results(monkeypatch):
     gyr, acc, dt, _ = synthetic_motion(n=2500, seed=7)
     full = estimate(gyr, acc, dt=dt)

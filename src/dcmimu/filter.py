@@ -82,11 +82,11 @@ class Result:
         carried the heading), 2 no magnetometer sample, 3 a disturbance that turns with the
         sensor became the new hard-iron offset, 4 a lasting disturbance became the new
         reference field (``dcmimu.heading.MAG_*``).
+
+    ``quat``, ``roll`` and ``pitch`` are derived from ``dcm`` and the yaw when first read (the
+    filter's loop records only its state), then kept.
     """
 
-    quat: np.ndarray
-    roll: np.ndarray
-    pitch: np.ndarray
     yaw: np.ndarray
     bias: np.ndarray
     bias_std: np.ndarray
@@ -100,9 +100,43 @@ class Result:
     state: Optional["FilterState"] = None
     heading_std: Optional[np.ndarray] = None
     mag_status: Optional[np.ndarray] = None
+    #: (N, 3) yaw, its cosine and its sine as the filter recorded them (for ``quat``)
+    _yaw3: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
+    _quat: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
+    _roll_pitch: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
 
     def __len__(self) -> int:
-        return self.quat.shape[0]
+        return self.dcm.shape[0]
+
+    @property
+    def quat(self) -> np.ndarray:
+        """(N, 4) orientation quaternion (w, x, y, z); see the class docstring."""
+        q = self._quat
+        if q is None:
+            q = np.empty((self.dcm.shape[0], 4))
+            _quats(np.ascontiguousarray(self.dcm), self._yaw3, q)
+            object.__setattr__(self, "_quat", q)
+        return q
+
+    def _rp(self) -> np.ndarray:
+        rp = self._roll_pitch
+        if rp is None:
+            c = self.dcm
+            rp = np.empty((c.shape[0], 2))
+            np.arctan2(c[:, 1], c[:, 2], out=rp[:, 0])
+            np.arcsin(np.clip(-c[:, 0], -1.0, 1.0), out=rp[:, 1])
+            object.__setattr__(self, "_roll_pitch", rp)
+        return rp
+
+    @property
+    def roll(self) -> np.ndarray:
+        """(N,) roll, rad: atan2(c_y, c_z)."""
+        return self._rp()[:, 0]
+
+    @property
+    def pitch(self) -> np.ndarray:
+        """(N,) pitch, rad: asin(−c_x)."""
+        return self._rp()[:, 1]
 
     @property
     def euler(self) -> np.ndarray:
@@ -451,7 +485,7 @@ def _with_heading(res: Result, hrun: "_heading.HeadingRun") -> Result:
     """``res`` with the absolute orientation of the heading filter (roll and pitch untouched)."""
     yaw = np.angle(np.exp(1j * (res.yaw + hrun.offset)))
     st = None if res.state is None else dataclasses.replace(res.state, heading=hrun.state)
-    return dataclasses.replace(res, quat=hrun.quat, yaw=yaw, heading_std=hrun.heading_std,
+    return dataclasses.replace(res, _quat=hrun.quat, _yaw3=None, yaw=yaw, heading_std=hrun.heading_std,
                                mag_status=hrun.status, state=st)
 
 
@@ -460,22 +494,20 @@ def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
     n = g.shape[0]
     out_x = np.empty((n, 6))
     out_pd = np.empty((n, 3))
-    out_euler = np.empty((n, 3))
-    out_q = np.empty((n, 4))
+    out_yaw = np.empty((n, 3))
     out_a = np.empty((n, 3))
     n_x = 9 if cfg[_k.C_SCALE_P0] > 0.0 else 6
     out_P = np.empty((n if cov else 0, n_x, n_x))
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
-        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_euler[s:e],
-                     out_q[s:e], out_a[s:e], out_P[s:e] if cov else out_P, status[s:e])
+        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_yaw[s:e], out_a[s:e],
+                   out_P[s:e] if cov else out_P, status[s:e])
         if progress is not None:
             progress(e, n)
     return Result(
-        quat=out_q, roll=out_euler[:, 0], pitch=out_euler[:, 1], yaw=out_euler[:, 2],
-        bias=out_x[:, 3:], bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a,
-        dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
+        yaw=out_yaw[:, 0], _yaw3=out_yaw, bias=out_x[:, 3:],
+        bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a, dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
         gyr_scale=_scale_of(st, cfg),
         state=_state_from_raw(st, cfg, float(np.asarray(t, dtype=np.float64)[-1]) if t is not None else None),
     )
@@ -522,15 +554,14 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     # leans on (held too, the shared Husky bag's smoothed inclination went 0.44 -> 0.82 deg)
     _sm_backward(xm, Pm, Fr, xp, Pp, hf, 0.0, status, xs, pd, Ps)
     del xm, Pm, Fr, xp, Pp
-    euler = np.empty((n, 3))
-    q = np.empty((n, 4))
-    _sm_yaw_pass(xs, g, h, status, euler, q)
+    yaw3 = np.empty((n, 3))
+    _sm_yaw_pass(xs, g, h, status, yaw3)
     if progress is not None:
         progress(n, n)
     acc_ng = a - params.g0 * xs[:, :3]
     acc_ng[status != _k.STATUS_OK] = np.nan
     return Result(
-        quat=q, roll=euler[:, 0], pitch=euler[:, 1], yaw=euler[:, 2], bias=xs[:, 3:6],
+        yaw=yaw3[:, 0], _yaw3=yaw3, bias=xs[:, 3:6],
         bias_std=np.sqrt(np.maximum(pd[:, 3:6], 0.0)), acc_ng=acc_ng, dcm=xs[:, :3], status=status,
         dt=h, cov=Ps if cov else None, params=params,
         gyr_scale=xs[-1, 6:9].copy() if N == 9 else None,
@@ -591,6 +622,7 @@ _stream_update = _native(_k.stream_update)
 _init_state = _native(_k.init_state)
 _init_cov9 = _native(_k.init_cov9)
 _quat_from_state = _native(_k.quat_from_state)
+_quats = _native(_k.quats)
 _sm_forward = _native(_sm.forward)
 _sm_backward = _native(_sm.backward)
 _sm_yaw_pass = _native(_sm.yaw_pass)

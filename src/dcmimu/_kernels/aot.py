@@ -34,7 +34,8 @@ _U = "f8[:]"  # a float64 vector of any stride (streamed samples from the caller
 
 #: (kernel module, function, numba signature) of every kernel that Python calls.
 EXPORTS: tuple[tuple[str, str, str], ...] = (
-    ("dcm", "run_batch", f"void({_V},{_V},{_M},{_M},{_V},{_M},{_M},{_M},{_M},{_M},{_T},{_S})"),
+    ("dcm", "run_batch", f"void({_V},{_V},{_M},{_M},{_V},{_M},{_M},{_M},{_M},{_T},{_S})"),
+    ("dcm", "quats", f"void({_M},{_M},{_M})"),
     ("dcm", "stream_update", f"i8({_V},{_U},{_U},f8)"),
     ("dcm", "init_state", f"void({_V},{_V},{_V},f8,f8)"),
     ("dcm", "init_cov9", f"void({_V},f8)"),
@@ -45,7 +46,7 @@ EXPORTS: tuple[tuple[str, str, str], ...] = (
     ("heading", "absolute", f"void({_V},{_V},f8,{_V})"),
     ("smoother", "forward", f"void({_V},{_V},{_M},{_M},{_V},{_M},{_M},{_M},{_M},{_M},{_V},{_S})"),
     ("smoother", "backward", f"void({_M},{_M},{_M},{_M},{_M},{_V},f8,{_S},{_M},{_M},{_T})"),
-    ("smoother", "yaw_pass", f"void({_M},{_M},{_V},{_S},{_M},{_M})"),
+    ("smoother", "yaw_pass", f"void({_M},{_M},{_V},{_S},{_M})"),
     ("baselines", "madgwick_run", f"void({_V},{_M},{_M},{_V},f8,{_M},{_S})"),
     ("baselines", "mahony_run", f"void({_V},{_V},{_M},{_M},{_V},f8,f8,{_M},{_M},{_S})"),
 )

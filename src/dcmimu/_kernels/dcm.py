@@ -1110,12 +1110,14 @@ def cov_into(st, out):
 
 
 @njit(**_NB)
-def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out_P, out_status):
-    """Run :func:`step` over every row of ``gyr``/``acc`` and record the outputs.
+def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_yaw, out_a, out_P, out_status):
+    """Run :func:`step` over every row of ``gyr``/``acc`` and record the state after each.
 
-    ``out_pd`` receives the three bias variances.
-
-    ``out_P`` has either zero rows (covariance not wanted) or one per sample.
+    ``out_x`` receives c and b, ``out_pd`` the three bias variances, ``out_yaw`` the yaw and
+    its cosine and sine (from which :func:`quats` makes the quaternions), ``out_a`` the
+    non-gravitational acceleration. ``out_P`` has either zero rows (covariance not wanted) or
+    one per sample. Roll, pitch and the quaternions are derived from these afterwards, when
+    asked for (not in this loop).
     """
     n = gyr.shape[0]
     want_P = out_P.shape[0] > 0
@@ -1130,12 +1132,16 @@ def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_euler, out_q, out_a, out
         out_pd[k, 2] = st[I_P + bb[5]]
         for i in range(3):
             out_a[k, i] = st[I_ACC + i]
-        c0 = st[I_C]
-        c1 = st[I_C + 1]
-        c2 = st[I_C + 2]
-        out_euler[k, 0] = math.atan2(c1, c2)
-        out_euler[k, 1] = math.asin(min(1.0, max(-1.0, -c0)))
-        out_euler[k, 2] = st[I_YAW]
-        quat_from_state(c0, c1, c2, st[I_CY], st[I_SY], out_q[k])
+        out_yaw[k, 0] = st[I_YAW]
+        out_yaw[k, 1] = st[I_CY]
+        out_yaw[k, 2] = st[I_SY]
         if want_P:
             cov_into(st, out_P[k])
+
+
+@njit(**_NB)
+def quats(dcm, yaw, out_q):
+    """Quaternions (:func:`quat_from_state`) of every row of ``dcm`` (c) and ``yaw`` (yaw, its
+    cosine, its sine; as :func:`run_batch` records them) into ``out_q``."""
+    for k in range(dcm.shape[0]):
+        quat_from_state(dcm[k, 0], dcm[k, 1], dcm[k, 2], yaw[k, 1], yaw[k, 2], out_q[k])

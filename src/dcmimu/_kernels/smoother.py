@@ -168,8 +168,9 @@ def _solve(A, B):
 
 
 @njit(**_NB)
-def yaw_pass(xs, gyr, dt, status, out_euler, out_q):
-    """Integrate yaw from the smoothed states (row method, exact rotation); fill Euler and quat."""
+def yaw_pass(xs, gyr, dt, status, out_yaw):
+    """Integrate yaw from the smoothed states (row method, exact rotation): yaw, its cosine and
+    its sine into ``out_yaw`` (as :func:`dcmimu._kernels.dcm.run_batch` records them)."""
     n = xs.shape[0]
     st = np.zeros(_k.ST_LEN)
     st[_k.I_CY] = 1.0
@@ -199,7 +200,6 @@ def yaw_pass(xs, gyr, dt, status, out_euler, out_q):
             if nr > 0.0:
                 st[_k.I_CY] = R11 / nr
                 st[_k.I_SY] = R21 / nr
-        out_euler[k, 0] = math.atan2(c1, c2)
-        out_euler[k, 1] = math.asin(min(1.0, max(-1.0, -c0)))
-        out_euler[k, 2] = math.atan2(st[_k.I_SY], st[_k.I_CY])
-        _k.quat_from_state(c0, c1, c2, st[_k.I_CY], st[_k.I_SY], out_q[k])
+        out_yaw[k, 0] = math.atan2(st[_k.I_SY], st[_k.I_CY])
+        out_yaw[k, 1] = st[_k.I_CY]
+        out_yaw[k, 2] = st[_k.I_SY]
