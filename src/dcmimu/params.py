@@ -159,7 +159,10 @@ class Rest(_Group):
     gyr_thresh : float
         Gyroscope deviation threshold, rad/s (default 2 °/s).
     acc_thresh : float
-        Accelerometer deviation threshold, m/s² (default 0.2).
+        Accelerometer deviation threshold, m/s² (default 4). High on purpose: a vehicle or a
+        drone standing with its engine or motors running vibrates by 0.5–2 m/s² RMS, and is at
+        rest all the same; whether the accelerometer's direction stays put is ``acc_drift``'s
+        test, on the low-pass, which the vibration does not move.
     min_s : float
         Time still before rest, s (default 1.5).
     bias_r2 : float
@@ -180,17 +183,25 @@ class Rest(_Group):
         with 20 °/s and no cap a steady 30 °/s turn from a cold start is taken for a bias.
     acc_drift : float
         A still period ends when the accelerometer's low-pass has moved by more than this since
-        it began, m/s² (default 0.02, 0.12° of tilt: a slow turn across gravity, or a slow
-        translation). 0 = off.
+        it began, m/s² (default 0.3, 1.75° of tilt: a slow turn across gravity, or a slow
+        translation). Not finer: at 30–50 Hz, engine and motor vibration aliases to a few hertz,
+        which the low-pass lets through by about 0.1 m/s². 0 = off.
     acc_r2 : float
         Accelerometer variance at rest, (m/s²)²·s with ``rate_independent`` (default 0.01): at
         rest the accelerometer sees gravity alone, so the raw sample is the measurement, trusted
         more than the low-pass in motion; a tilt error picked up before rest was detected then
         decays in seconds. 0 = treat rest like motion.
+    vertical_s : float
+        The zero-rate update measures the bias component along c (the rate about the vertical)
+        only once the still period has lasted this long, s (default 4; 0 = from the start of
+        rest). A steady turn about the vertical (a robot turning on the spot) leaves the
+        accelerometer as it is, so a still period cannot tell it from a bias; a turn ends,
+        a bias does not. The components across c are checked by ``acc_drift`` (a turn about a
+        horizontal axis moves the accelerometer) and are measured from the start of rest.
     """
 
     gyr_thresh: float = math.radians(2.0)
-    acc_thresh: float = 0.2
+    acc_thresh: float = 4.0
     min_s: float = 1.5
     bias_r2: float = 1e-4
     lowpass_s: float = 0.5
@@ -198,13 +209,16 @@ class Rest(_Group):
     rate_tol: float = math.radians(0.5)
     gate_bias_max: float = math.radians(6.0)
     acc_drift: float = 0.02
+    drift_per_vibration: float = 0.6
     acc_r2: float = 0.01
+    quiet_acc: float = 0.2
+    vertical_s: float = 4.0
 
     SWITCH: ClassVar[str] = "gyr_thresh"
     OFF: ClassVar[dict] = dict(gyr_thresh=0.0)
     POSITIVE: ClassVar[tuple] = ("gyr_thresh", "bias_r2", "lowpass_s")
     NON_NEGATIVE: ClassVar[tuple] = ("acc_thresh", "min_s", "gate", "rate_tol", "gate_bias_max", "acc_drift",
-                                     "acc_r2")
+                                     "drift_per_vibration", "acc_r2", "quiet_acc", "vertical_s")
 
 
 @dataclass(frozen=True)

@@ -390,10 +390,17 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
             for i in range(3):
                 st[I_AREF + i] = st[I_ALP + i]
         elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
-              + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > cfg[C_REST_ACC_DRIFT] * cfg[C_REST_ACC_DRIFT]:
+              + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > _drift_tol(st, cfg) ** 2:
             still = False
     st[I_REST_T] = st[I_REST_T] + h if still else 0.0
     return st[I_REST_T] >= cfg[C_REST_MIN_S]
+
+
+@njit(**_NB)
+def _drift_tol(st, cfg):
+    """How far the accelerometer's low-pass may move over a still period, m/s^2: REST_ACC_DRIFT
+    plus REST_DRIFT_VIB times the RMS vibration (sqrt of DEV[1]), which aliases into the low-pass."""
+    return cfg[C_REST_ACC_DRIFT] + cfg[C_REST_DRIFT_VIB] * math.sqrt(st[I_DEV + 1])
 
 
 @njit(**_NB)
@@ -469,6 +476,8 @@ def _shift_by(st, S, d0, d1, d2):
 FOLLOW_WINDOW_S = 0.02
 #: Width of the ramp of the hold's opening in the follow weight w (see HOLD_OPEN).
 HOLD_RAMP = 0.4
+#: rv / trace(S) of the zero-rate update along c before rest.vertical_s (no information)
+VERTICAL_UNKNOWN = 1e6
 
 
 @njit(**_NB)
@@ -844,8 +853,26 @@ def _zero_rate_update(st, cfg, nine, h):
     P = st[I_P:I_P + T9]
     K = st[I_GAIN:I_GAIN + 27]
     bb = BB9 if nine else BB6
-    i00, i01, i02, i11, i12, i22 = _inv3(P[bb[0]] + rb, P[bb[1]], P[bb[2]], P[bb[3]] + rb, P[bb[4]],
-                                         P[bb[5]] + rb)
+    s00 = P[bb[0]] + rb
+    s01 = P[bb[1]]
+    s02 = P[bb[2]]
+    s11 = P[bb[3]] + rb
+    s12 = P[bb[4]]
+    s22 = P[bb[5]] + rb
+    if st[I_REST_T] < cfg[C_REST_VERTICAL_S]:
+        # not yet along c: R + rv c c^T with rv far above S (a steady turn about the vertical
+        # is not told from a bias yet); across c the update is as it would be without it
+        rv = VERTICAL_UNKNOWN * (s00 + s11 + s22)
+        c0 = st[I_C]
+        c1 = st[I_C + 1]
+        c2 = st[I_C + 2]
+        s00 += rv * c0 * c0
+        s01 += rv * c0 * c1
+        s02 += rv * c0 * c2
+        s11 += rv * c1 * c1
+        s12 += rv * c1 * c2
+        s22 += rv * c2 * c2
+    i00, i01, i02, i11, i12, i22 = _inv3(s00, s01, s02, s11, s12, s22)
     if nine:
         _ekf.gain_bias9(P, i00, i01, i02, i11, i12, i22, K)
         _correct(st, 9, y0, y1, y2)
@@ -957,7 +984,8 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         _record(st, nine)
     at_rest = _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2)
     _rest_transitions(st, cfg, at_rest, nine, coupled, h)
-    raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0
+    # the raw accelerometer sample is gravity alone only at a quiet rest (not vibrating)
+    raw_at_rest = at_rest and cfg[C_REST_ACC_R2] > 0.0 and st[I_DEV + 1] < cfg[C_REST_QUIET] * cfg[C_REST_QUIET]
     _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest)
     if acc_ok and cfg[C_HOLD] > 0.0:
         _follow_stats(st, cfg, ax, ay, az, h)

@@ -130,7 +130,13 @@ CONFIG = (
     ("REST_RATE_TOL", "rest.rate_tol", VALUE, "rate tolerated in the gate on top of the bias std, rad/s"),
     ("REST_GATE_BIAS_MAX", "rest.gate_bias_max", VALUE, "cap on the bias std in the gate, rad/s; 0 = none"),
     ("REST_ACC_DRIFT", "rest.acc_drift", VALUE, "largest drift of ALP over a still period, m/s^2; 0 = off"),
+    ("REST_DRIFT_VIB", "rest.drift_per_vibration", VALUE, "added to REST_ACC_DRIFT per m/s^2 of the accelerometer's RMS "
+                                                     "deviation from its low-pass (vibration)"),
     ("REST_ACC_R2", "rest.acc_r2", VALUE, "accelerometer variance at rest (raw sample); 0 = as in motion"),
+    ("REST_QUIET", "rest.quiet_acc", VALUE, "the raw sample is used at rest only while the accelerometer's deviation "
+                                            "stays under this, m/s^2"),
+    ("REST_VERTICAL_S", "rest.vertical_s", VALUE, "still time before the zero-rate update measures the bias along c "
+                                                  "(about the vertical), s; 0 = from the start of rest"),
     ("MOTION_BIAS_VAR", "motion_bias.std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
     ("MEMORY_S", "motion_bias.memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
     ("SCALE_P0", "gyr_scale.std", SQUARE, "prior variance of the scale errors; 0 = the 6-state filter"),
