@@ -393,6 +393,8 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
               + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > _drift_tol(st, cfg) ** 2:
             still = False
     st[I_REST_T] = st[I_REST_T] + h if still else 0.0
+    if not still:
+        st[I_MOVED] = 1.0
     return st[I_REST_T] >= cfg[C_REST_MIN_S]
 
 
@@ -859,13 +861,14 @@ def _zero_rate_update(st, cfg, nine, h):
     s11 = P[bb[3]] + rb
     s12 = P[bb[4]]
     s22 = P[bb[5]] + rb
-    if st[I_REST_T] < cfg[C_REST_VERTICAL_S]:
+    c0 = st[I_C]
+    c1 = st[I_C + 1]
+    c2 = st[I_C + 2]
+    if st[I_REST_T] < cfg[C_REST_VERTICAL_S] and st[I_MOVED] != 0.0:
         # not yet along c: R + rv c c^T with rv far above S (a steady turn about the vertical
-        # is not told from a bias yet); across c the update is as it would be without it
+        # is not told from a bias yet; a still start is: no turn has begun); across c the
+        # update is as it would be without it
         rv = VERTICAL_UNKNOWN * (s00 + s11 + s22)
-        c0 = st[I_C]
-        c1 = st[I_C + 1]
-        c2 = st[I_C + 2]
         s00 += rv * c0 * c0
         s01 += rv * c0 * c1
         s02 += rv * c0 * c2

@@ -77,6 +77,7 @@ STATE = (
     ("AREF", 3, "ALP when the current still period began, m/s^2"),
     ("REST_T", 1, "time still so far, s"),
     ("REST", 1, "1 when the latest step was at rest (zero-rate update applied)"),
+    ("MOVED", 1, "1 once a sample was not still (before: a still start, in which no turn can have begun)"),
     ("RESTDUR", 1, "time at rest since the rest began, s"),
     ("RESTSEEN", 1, "1 once a zero-rate update has measured the bias (the bias hold fades after it)"),
     # motion-bias memory
