@@ -14,6 +14,11 @@ from dcmimu.simulate.platforms import (GRADES, PLATFORMS, ground_vehicle, multir
                                        platform_truth)
 
 D = math.pi / 180
+#: The default on a platform that never rests (rest detection off): what the mechanisms
+#: tested below do when no still period measures the bias (a vehicle that keeps driving, a
+#: drone that never hovers long enough); with rest, the zero-rate update takes much of their
+#: load on these recordings (the vehicle's stop and straights, the multirotor's hover).
+NO_REST = Params().replace(rest=None, motion_bias=None)
 
 
 @pytest.mark.parametrize("platform", PLATFORMS)
@@ -81,14 +86,14 @@ def _bias_error_after(res, sim, after_s):
                                                         ("multirotor", 1000.0, 2.0, 3.0)])
 def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound, factor):
     """Industrial part (offsets within 0.2 deg/s) on a vehicle in sustained 2-5 m/s^2 turns, or a
-    multirotor in aggressive flight: with the hold the bias error stays below ``bound``; without
+    multirotor in aggressive flight, never at rest (NO_REST): with the hold the bias error stays below ``bound``; without
     it (the mechanism removed, and the slow-innovation variance that reads its statistics) it
     is at least ``factor`` times larger (the
     vertical axis runs to 7-18 deg/s: the bias that stops the turn; on the vehicle the
     sustained-acceleration variance already keeps part of the turn out, hence 2)."""
     sim = platform_recording(platform, rate, "industrial", seed=0)
-    on = estimate(sim.gyr, sim.acc, t=sim.t)
-    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(bias_hold=None, slow_innovation=None))
+    on = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.replace(bias_hold=None, slow_innovation=None))
     e_on, e_off = _bias_error_after(on, sim, 10.0), _bias_error_after(off, sim, 10.0)
     assert e_on < bound and e_off > factor * e_on
 
@@ -160,7 +165,7 @@ def test_sustained_excess_is_a_lasting_acceleration_not_motion_that_comes_and_go
 
 @pytest.mark.parametrize("platform", ["vehicle", "multirotor"])
 def test_horizontal_bias_is_learnt_slowly_while_the_vertical_one_is_held(platform):
-    """Consumer part (offsets up to 5 deg/s, no rest to measure them): the hold lets a fifth of
+    """Consumer part (offsets up to 5 deg/s, no rest to measure them: NO_REST): the hold lets a fifth of
     the correction of the horizontal bias components through (they tilt the estimate, and the
     accelerometer shows that tilt over time), so the inclination error falls by at least a
     third (measured: 4.5 against 9.6 deg, 3.9 against 7.1) and the error of those components
@@ -169,8 +174,8 @@ def test_horizontal_bias_is_learnt_slowly_while_the_vertical_one_is_held(platfor
     shared robot bags' |b_z| bound holds (test_recordings). (The largest error is the vertical
     offset's own size either way: no reference tells a bias about gravity on these platforms.)"""
     sim = platform_recording(platform, 100.0, "consumer", seed=0)
-    on = estimate(sim.gyr, sim.acc, t=sim.t)
-    alike = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.horizontal": 1.0}))
+    on = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
+    alike = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.with_values({"bias_hold.horizontal": 1.0}))
     assert _inclination_rmse(on, sim) < 0.65 * _inclination_rmse(alike, sim)
     assert _horizontal_bias_error(on, sim, 10.0) < 0.55 * _horizontal_bias_error(alike, sim, 10.0)
 
@@ -212,7 +217,8 @@ def test_shared_robot_bags_meet_the_targets(bag):
 
 
 def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
-    """Yaw change against the truth on the industrial vehicle (100 Hz, seed 0): the bias about
+    """Yaw change against the truth on the industrial vehicle (100 Hz, seed 0), never at rest
+    (NO_REST; with rest, its stop and straights measure the bias too): the bias about
     the vertical is held, so the heading drifts by the true offset's share only (yaw-change
     RMSE under 30 deg over the drive, VQF 2.1.2 58 deg; drift rate measured 0.2 deg/min, VQF
     37); without the hold the invented z bias turns it by more than three times as much
@@ -221,20 +227,21 @@ def test_heading_drift_of_a_vehicle_stays_bounded_by_the_hold():
 
     sim = platform_recording("vehicle", 100.0, "industrial", seed=0)
     case = R.case_from_simulation("vehicle", sim)
-    on = R.score(case, R.dcmimu_estimator(Params())(case))
-    off = R.score(case, R.dcmimu_estimator(Params().replace(bias_hold=None, slow_innovation=None))(case))
+    on = R.score(case, R.dcmimu_estimator(NO_REST)(case))
+    off = R.score(case, R.dcmimu_estimator(NO_REST.replace(bias_hold=None, slow_innovation=None))(case))
     assert on.yaw_change < 30.0 and off.yaw_change > 3.0 * on.yaw_change
     assert on.yaw_drift < 18.0 < 100.0 < off.yaw_drift
 
 
 def test_the_hold_opens_when_the_accelerometer_clearly_follows_gravity():
-    """A handheld consumer part (the accelerometer follows gravity: w around 0.9): with the hold
+    """A handheld consumer part (the accelerometer follows gravity: w around 0.9), its bias
+    learnt in motion only (NO_REST; with rest, the 2 s at the start measure it): with the hold
     open above w = 0.7 the offset is learnt faster and the inclination error falls by at least
     4 % (1.30 against 1.38 deg) against a hold of 1 - w throughout (the mechanism removed); a vehicle's w stays far
     below the ramp, so its result is the same to the last bit."""
     sim = platform_recording("handheld", 100.0, "consumer", seed=0)
-    on = estimate(sim.gyr, sim.acc, t=sim.t)
-    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.open_above": 0.0}))
+    on = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.with_values({"bias_hold.open_above": 0.0}))
     assert _inclination_rmse(on, sim) < 0.96 * _inclination_rmse(off, sim)
     veh = platform_recording("vehicle", 100.0, "industrial", seed=0, duration_s=60.0)
     a = estimate(veh.gyr, veh.acc, t=veh.t)
@@ -266,12 +273,12 @@ def test_the_follow_weight_is_meaningful_from_the_first_windows(rate):
 @pytest.mark.parametrize("rate", [30.0, 100.0, 1000.0])
 def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
     """Industrial multirotor (its accelerometer reads the thrust along body z: it does not
-    follow gravity, u about 0.95): the variance of the slow innovation raises R while it tilts,
+    follow gravity, u about 0.95), never at rest (NO_REST): the variance of the slow innovation raises R while it tilts,
     so the inclination error stays well below VQF 2.1.2's 3.33-3.35 deg there (measured
     2.53-2.65); without it (the mechanism removed) it is 4.3-4.6 deg."""
     sim = platform_recording("multirotor", rate, "industrial", seed=0)
-    on = estimate(sim.gyr, sim.acc, t=sim.t)
-    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(slow_innovation=None))
+    on = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.replace(slow_innovation=None))
     assert _inclination_rmse(on, sim) < 3.0 < 4.0 < _inclination_rmse(off, sim)
 
 

@@ -386,7 +386,7 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
                 still = False
     if still and cfg[C_REST_ACC_DRIFT] > 0.0:
         # a slow turn across gravity moves the accelerometer's direction over the still period
-        if st[I_REST_T] == 0.0:
+        if st[I_REST_T] < cfg[C_REST_LP_S]:  # the reference: the low-pass once settled into the still period
             for i in range(3):
                 st[I_AREF + i] = st[I_ALP + i]
         elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
