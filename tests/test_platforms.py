@@ -128,13 +128,13 @@ def _inclination_rmse(res, sim) -> float:
 
 @pytest.mark.parametrize("rate", [30.0, 1000.0])
 def test_sustained_acceleration_keeps_a_vehicles_turns_out_of_the_tilt(rate):
-    """A vehicle in sustained 2-5 m/s^2 turns (industrial part): the specific-force excess
+    """A vehicle in sustained 2-5 m/s^2 turns (industrial part, never at rest: NO_REST): the specific-force excess
     raises R while the turn lasts, and the inclination error falls by at least a quarter
     against the same filter without it (the mechanism removed, all else equal); the bias
     error falls with it, since the turn no longer tilts c and the bias that would follow."""
     sim = platform_recording("vehicle", rate, "industrial", seed=0)
-    on = estimate(sim.gyr, sim.acc, t=sim.t)
-    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(sustained=None))
+    on = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.replace(sustained=None))
     assert _inclination_rmse(on, sim) < 0.75 * _inclination_rmse(off, sim)
     assert _bias_error_after(on, sim, 10.0) < 0.6 * _bias_error_after(off, sim, 10.0)
 

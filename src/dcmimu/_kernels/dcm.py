@@ -386,7 +386,9 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
                 still = False
     if still and cfg[C_REST_ACC_DRIFT] > 0.0:
         # a slow turn across gravity moves the accelerometer's direction over the still period
-        if st[I_REST_T] < cfg[C_REST_LP_S]:  # the reference: the low-pass once settled into the still period
+        # the reference: the low-pass when the still period began; in a still start, once it has
+        # settled (it began as the first sample, noise and all: three time constants)
+        if st[I_REST_T] == 0.0 or (st[I_MOVED] == 0.0 and st[I_REST_T] < 3.0 * cfg[C_REST_LP_S]):
             for i in range(3):
                 st[I_AREF + i] = st[I_ALP + i]
         elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
@@ -401,8 +403,10 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
 @njit(**_NB)
 def _drift_tol(st, cfg):
     """How far the accelerometer's low-pass may move over a still period, m/s^2: REST_ACC_DRIFT
-    plus REST_DRIFT_VIB times the RMS vibration (sqrt of DEV[1]), which aliases into the low-pass."""
-    return cfg[C_REST_ACC_DRIFT] + cfg[C_REST_DRIFT_VIB] * math.sqrt(st[I_DEV + 1])
+    plus REST_DRIFT_VIB times the RMS vibration beyond a quiet accelerometer (sqrt(DEV[1] -
+    REST_QUIET^2)), which aliases into the low-pass; a quiet accelerometer's REST_ACC_DRIFT alone."""
+    vib2 = st[I_DEV + 1] - cfg[C_REST_QUIET] * cfg[C_REST_QUIET]
+    return cfg[C_REST_ACC_DRIFT] + cfg[C_REST_DRIFT_VIB] * math.sqrt(vib2) if vib2 > 0.0 else cfg[C_REST_ACC_DRIFT]
 
 
 @njit(**_NB)

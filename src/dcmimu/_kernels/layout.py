@@ -74,7 +74,7 @@ STATE = (
     ("GLP", 3, "low-passed gyroscope, rad/s"),
     ("ALP", 3, "low-passed accelerometer, m/s^2"),
     ("DEV", 2, "low-passed squared deviations of gyroscope and accelerometer from GLP and ALP"),
-    ("AREF", 3, "ALP once settled into the current still period (lowpass_s after it began), m/s^2"),
+    ("AREF", 3, "ALP when the current still period began (a still start: 3 lowpass_s after it began), m/s^2"),
     ("REST_T", 1, "time still so far, s"),
     ("REST", 1, "1 when the latest step was at rest (zero-rate update applied)"),
     ("MOVED", 1, "1 once a sample was not still (before: a still start, in which no turn can have begun)"),
