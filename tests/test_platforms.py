@@ -376,3 +376,95 @@ def test_start_window_needs_the_lowpass():
     assert Params.from_dict({"lowpass": None}) == Params(lowpass=None, start=None)
     with pytest.raises(InputError, match="window_s"):
         Params(start=Params().start.replace(window_s=-1.0))
+
+
+# ---- rest under vibration, and the vertical component of the zero-rate update ------------------------
+
+#: The rest detection as it was before it tolerated vibration (0.2 m/s² of accelerometer
+#: deviation, the drift tolerance fixed at 0.02 m/s²).
+QUIET_REST_ONLY = Params().with_values({"rest.acc_thresh": 0.2, "rest.drift_per_vibration": 0.0})
+
+
+@pytest.mark.parametrize("platform,rate", [("vehicle", 30.0), ("multirotor", 100.0)])
+def test_rest_is_found_on_a_running_platform(platform, rate):
+    """Consumer part (offsets up to 5 deg/s): the vehicle's stop and straights, the multirotor's
+    hover, with engine or motor vibration (0.5-2 m/s² RMS, aliased at 30 Hz): rest is detected and
+    the zero-rate update measures the offset (bias error after 10 s under 1 deg/s, heading drift
+    under 10 deg/min; measured 0.70 / 4.4 and 0.17 / 0.9); with the rest detection of before
+    (the mechanism removed) rest is never found and the offset stays (2.9 deg/s, 150-170 deg/min)."""
+    from dcmimu.experiments import recordings as R
+
+    sim = platform_recording(platform, rate, "consumer", seed=0)
+    case = R.case_from_simulation(platform, sim)
+    on = R.score(case, R.dcmimu_estimator(Params())(case))
+    off = R.score(case, R.dcmimu_estimator(QUIET_REST_ONLY)(case))
+    assert on.bias_error < 1.0 and on.yaw_drift < 10.0
+    assert off.bias_error > 2.0 and off.yaw_drift > 100.0
+
+
+def _turn_on_the_spot(steady_s, rate=50.0, seed=0):
+    """A level ground robot that drives from its first sample (yaw rate varying by 10-25 deg/s),
+    turns on the spot at a steady 6.5 deg/s for ``steady_s`` seconds from t = 8 s, then drives on;
+    vibrating (0.6 m/s², 0.3 deg/s white); gyroscope offsets (0.1, -0.1, 0.2) deg/s."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(40 * rate)) / rate
+    w = np.radians(15.0) * np.sin(2 * np.pi * 0.3 * t) + np.radians(10.0) * np.sin(2 * np.pi * 0.7 * t + 1.0)
+    w[(t >= 8.0) & (t < 8.0 + steady_s)] = np.radians(6.5)
+    bias = np.radians([0.1, -0.1, 0.2])
+    gyr = np.column_stack((np.zeros_like(t), np.zeros_like(t), w)) + bias + rng.normal(0, np.radians(0.3), (t.size, 3))
+    acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.6, (t.size, 3))
+    return t, gyr, acc
+
+
+def test_a_steady_turn_about_the_vertical_is_not_taken_for_a_bias():
+    """A robot turning on the spot at a steady 6.5 deg/s for 3 s after driving (as the shared
+    Husky bag does at 4-6 s): still, vibrating, the accelerometer unmoved, so rest is detected;
+    the vertical component waits rest.vertical_s = 4 s, the turn ends first, and |b_z| stays
+    under 0.1 deg/s (measured 0.04); measured from the start of rest (the mechanism removed), the
+    turn becomes a 6.5 deg/s bias that the gate then keeps for the rest of the drive. (A steady
+    turn longer than vertical_s is taken for a bias all the same: no sensor here tells them apart.)"""
+    t, g, a = _turn_on_the_spot(3.0)
+    on = estimate(g, a, t=t)
+    off = estimate(g, a, t=t, params=Params().with_values({"rest.vertical_s": 0.0}))
+    assert np.degrees(np.abs(on.bias[:, 2])).max() < 0.1
+    assert np.degrees(np.abs(off.bias[-1, 2])) > 5.0
+
+
+def _still_after(first_s, rate=100.0, seed=0):
+    """``first_s`` seconds of turning about the vertical (up to 40 deg/s), then 3 s still; level,
+    offsets (0.3, -0.2, 0.4) deg/s, industrial noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int((first_s + 3.0) * rate)) / rate
+    w = np.where(t < first_s, np.radians(40.0) * np.sin(np.pi * t / max(first_s, 1e-9)), 0.0)
+    bias = np.radians([0.3, -0.2, 0.4])
+    gyr = np.column_stack((np.zeros_like(t), np.zeros_like(t), w)) + bias + rng.normal(0, np.radians(0.05), (t.size, 3))
+    acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.01, (t.size, 3))
+    return t, gyr, acc, bias
+
+
+def test_a_still_start_measures_the_vertical_bias_at_once():
+    """Still from the first sample (no turn can have begun): after 3 s every component is
+    measured (within 0.03 deg/s; a handheld set down, a robot before it drives). Still after a
+    turn, the same 3 s measure the components across the vertical only; the vertical one waits
+    for rest.vertical_s (its error is still the whole 0.4 deg/s), or is measured at once with it 0."""
+    t, g, a, b = _still_after(0.0)
+    np.testing.assert_allclose(np.degrees(estimate(g, a, t=t).bias[-1] - b), 0.0, atol=0.03)
+    t, g, a, b = _still_after(1.0)
+    e = np.degrees(estimate(g, a, t=t).bias[-1] - b)
+    assert np.all(np.abs(e[:2]) < 0.06) and abs(e[2]) > 0.35
+    e0 = np.degrees(estimate(g, a, t=t, params=Params().with_values({"rest.vertical_s": 0.0})).bias[-1] - b)
+    assert np.all(np.abs(e0) < 0.06)
+
+
+def test_the_raw_accelerometer_is_trusted_at_a_quiet_rest_only():
+    """At rest the raw accelerometer sample is the measurement (rest.acc_r2) only while the
+    accelerometer is quiet (rest.quiet_acc 0.2 m/s²): the vehicle's and the multirotor's rests
+    vibrate, so their results are those without the raw-sample update to the last bit; the
+    handheld's rest is quiet, and it is used there. (Trusted while vibrating, it costs the shared
+    Husky bag 0.1 deg of inclination: 0.49 against 0.39.)"""
+    plain = Params().with_values({"rest.acc_r2": 0.0})
+    for platform in ("vehicle", "multirotor", "handheld"):
+        sim = platform_recording(platform, 100.0, "industrial", seed=0, duration_s=60.0)
+        a = estimate(sim.gyr, sim.acc, t=sim.t)
+        b = estimate(sim.gyr, sim.acc, t=sim.t, params=plain)
+        assert np.array_equal(a.quat, b.quat) == (platform != "handheld"), platform

@@ -183,21 +183,33 @@ class Rest(_Group):
         with 20 °/s and no cap a steady 30 °/s turn from a cold start is taken for a bias.
     acc_drift : float
         A still period ends when the accelerometer's low-pass has moved by more than this since
-        it began, m/s² (default 0.3, 1.75° of tilt: a slow turn across gravity, or a slow
-        translation). Not finer: at 30–50 Hz, engine and motor vibration aliases to a few hertz,
-        which the low-pass lets through by about 0.1 m/s². 0 = off.
+        it began, m/s², on a quiet accelerometer (default 0.02, 0.12° of tilt: a slow turn
+        across gravity, or a slow translation). 0 = off.
+    drift_per_vibration : float
+        What ``acc_drift`` grows by per m/s² of vibration, the RMS deviation beyond a quiet
+        accelerometer's ``quiet_acc`` (default 0.6; 0 = none). At 30–50 Hz engine and motor
+        vibration aliases to a few hertz, which the 0.5 s low-pass lets through: a vehicle
+        standing with 0.5 m/s² of vibration moves it by about 0.1 m/s², and would never be at
+        rest with 0.02.
     acc_r2 : float
         Accelerometer variance at rest, (m/s²)²·s with ``rate_independent`` (default 0.01): at
         rest the accelerometer sees gravity alone, so the raw sample is the measurement, trusted
         more than the low-pass in motion; a tilt error picked up before rest was detected then
         decays in seconds. 0 = treat rest like motion.
+    quiet_acc : float
+        The raw sample is used so only while the accelerometer's deviation stays below this, m/s²
+        (default 0.2): a vibrating accelerometer (or one in a translation that passes for
+        still) sees more than gravity, and is then taken as in motion. Also the deviation up to
+        which it counts as quiet for ``drift_per_vibration``.
     vertical_s : float
         The zero-rate update measures the bias component along c (the rate about the vertical)
         only once the still period has lasted this long, s (default 4; 0 = from the start of
         rest). A steady turn about the vertical (a robot turning on the spot) leaves the
         accelerometer as it is, so a still period cannot tell it from a bias; a turn ends,
-        a bias does not. The components across c are checked by ``acc_drift`` (a turn about a
-        horizontal axis moves the accelerometer) and are measured from the start of rest.
+        a bias does not. Not in a still start (the sensor still since its first sample: no
+        turn can have begun there), so a recording that begins at rest learns it at once. The
+        components across c are checked by ``acc_drift`` (a turn about a horizontal axis moves
+        the accelerometer) and are measured from the start of rest.
     """
 
     gyr_thresh: float = math.radians(2.0)
