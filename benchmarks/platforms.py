@@ -55,7 +55,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  rest: no drift growth with vibration", D.with_values({"rest.drift_per_vibration": 0.0})),
         ("  rest: drift growth 1.0 per m/s2", D.with_values({"rest.drift_per_vibration": 1.0})),
         ("  rest: vertical measured at once (vertical_s 0)", D.with_values({"rest.vertical_s": 0.0})),
-        ("  rest: vertical after 8 s", D.with_values({"rest.vertical_s": 8.0})),
+        ("  rest: vertical after 4 s", D.with_values({"rest.vertical_s": 4.0})),
         ("  rest: raw accelerometer when vibrating too", D.with_values({"rest.quiet_acc": 4.0})),
         ("  rest: no raw accelerometer at rest (acc_r2 0)", D.with_values({"rest.acc_r2": 0.0})),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),

@@ -516,14 +516,19 @@ def test_motion_bias_memory_starts_the_next_motion_from_the_learnt_offset():
     on = estimate(gyr, acc, rate=rate)
     off = estimate(gyr, acc, rate=rate, params=Params().with_values({"motion_bias.memory_s": 0.0}))
     # the motion is detected a little late (it starts slowly): there the bias std jumps up
-    resumed = second + int(np.argmax(on.bias_std[second:, 0] > 0.5 * Params().motion_bias.std))
+    # (motion_bias.std^2 added to the variance; detected as that jump, since the variance along
+    # the vertical is not back down after the break: rest.vertical_s of its 8 s measure it)
+    jump = np.diff(on.bias_std[second - 1:, 0] ** 2) > 0.5 * Params().motion_bias.std ** 2
+    resumed = second + int(np.argmax(jump))
     assert 0 < resumed - second < 2 * rate
     # as motion resumes: memory near rest + offset, without it near the rest bias
     err_on = np.abs(on.bias[resumed + 1] - (rest_bias + offset))
     err_off = np.abs(off.bias[resumed + 1] - (rest_bias + offset))
     # (the offset about the axis that is vertical at rest is learnt least: it moves tilt least)
     assert np.linalg.norm(err_on) < 0.5 * np.linalg.norm(err_off), np.degrees([err_on, err_off])
-    assert np.all(err_off > 0.6 * np.abs(offset)), np.degrees(err_off)
+    # (x and y: about the vertical the break measures the bias for its last 0.6 s only, past
+    # rest.vertical_s, so part of the offset learnt in motion is still there without memory)
+    assert np.all(err_off[:2] > 0.6 * np.abs(offset[:2])), np.degrees(err_off)
     # the first motion is the same with and without memory (nothing learnt yet)
     np.testing.assert_allclose(on.bias[:second - 1], off.bias[:second - 1], atol=1e-12)
     # and the tilt over the first 10 s of the second motion is better for it

@@ -65,7 +65,7 @@ def test_the_snapshot_sees_every_stage(golden):
     assert np.abs(res.gyr_scale).max() > 1e-4
     # the bias is learnt from a cold start to within 0.55 deg/s of the simulated one (the run ends
     # in motion, where the bias hold slows learning; measured 0.49, the vertical component, which
-    # the 6 s rest in the middle measures for its last 2 s only, rest.vertical_s; 0.31 without that)
+    # the 6 s rest in the middle does not measure: rest.vertical_s is 8 s; 0.31 without that)
     assert np.abs(res.bias[-1] - np.radians([1.5, -0.8, 2.0])).max() < np.radians(0.55)
     # the vehicle: its sustained turns pass through the sustained-acceleration variance, the
     # bias hold and the slow-innovation variance (without any of them the outputs differ well

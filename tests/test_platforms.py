@@ -419,7 +419,7 @@ def _turn_on_the_spot(steady_s, rate=50.0, seed=0):
 def test_a_steady_turn_about_the_vertical_is_not_taken_for_a_bias():
     """A robot turning on the spot at a steady 6.5 deg/s for 3 s after driving (as the shared
     Husky bag does at 4-6 s): still, vibrating, the accelerometer unmoved, so rest is detected;
-    the vertical component waits rest.vertical_s = 4 s, the turn ends first, and |b_z| stays
+    the vertical component waits rest.vertical_s = 8 s, the turn ends first, and |b_z| stays
     under 0.1 deg/s (measured 0.04); measured from the start of rest (the mechanism removed), the
     turn becomes a 6.5 deg/s bias that the gate then keeps for the rest of the drive. (A steady
     turn longer than vertical_s is taken for a bias all the same: no sensor here tells them apart.)"""

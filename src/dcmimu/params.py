@@ -203,7 +203,7 @@ class Rest(_Group):
         which it counts as quiet for ``drift_per_vibration``.
     vertical_s : float
         The zero-rate update measures the bias component along c (the rate about the vertical)
-        only once the still period has lasted this long, s (default 4; 0 = from the start of
+        only once the still period has lasted this long, s (default 8; 0 = from the start of
         rest). A steady turn about the vertical (a robot turning on the spot) leaves the
         accelerometer as it is, so a still period cannot tell it from a bias; a turn ends,
         a bias does not. Not in a still start (the sensor still since its first sample: no
@@ -224,7 +224,7 @@ class Rest(_Group):
     drift_per_vibration: float = 0.6
     acc_r2: float = 0.01
     quiet_acc: float = 0.2
-    vertical_s: float = 4.0
+    vertical_s: float = 8.0
 
     SWITCH: ClassVar[str] = "gyr_thresh"
     OFF: ClassVar[dict] = dict(gyr_thresh=0.0)
