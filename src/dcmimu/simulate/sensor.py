@@ -14,12 +14,11 @@ per-sample standard deviation is density/√h.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import numpy as np
 
-from dcmimu.errors import InputError
 from dcmimu.simulate.trajectories import Truth
 
 _D = math.pi / 180.0
@@ -195,18 +194,6 @@ class Simulation:
 
         write_hdf5(path, self.gyr, self.acc, self.rate, self.quat, self.movement, self.temperature,
                    source=f"dcmimu.simulate, device {self.device.name}")
-
-    def window(self, start_s: float = 0.0, stop_s: float = math.inf) -> "Simulation":
-        """The part with ``start_s <= t - t[0] < stop_s`` (s), its truth alike: a recording that
-        starts in motion (a multirotor from its first second of flight), or one that ends
-        before the platform stops (a vehicle that never rests)."""
-        rel = self.t - self.t[0]
-        keep = (rel >= start_s) & (rel < stop_s)
-        if keep.sum() < 2:
-            raise InputError(f"no samples between {start_s} s and {stop_s} s of this {rel[-1]:.1f} s recording")
-        tr = replace(self.truth, **{f.name: getattr(self.truth, f.name)[keep] for f in fields(Truth) if f.name != "g0"})
-        return replace(self, t=self.t[keep], gyr=self.gyr[keep], acc=self.acc[keep],
-                       temperature=self.temperature[keep], truth=tr, gyr_bias_true=self.gyr_bias_true[keep])
 
     def with_gyr_bias(self, bias) -> "Simulation":
         """The same recording with a constant bias (rad/s, 3 values or a scalar) added to the gyroscope."""
