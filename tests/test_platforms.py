@@ -86,7 +86,8 @@ def _bias_error_after(res, sim, after_s):
                                                         ("multirotor", 1000.0, 2.0, 3.0)])
 def test_bias_hold_keeps_the_bias_from_absorbing_acceleration(platform, rate, bound, factor):
     """Industrial part (offsets within 0.2 deg/s) on a vehicle in sustained 2-5 m/s^2 turns, or a
-    multirotor in aggressive flight, never at rest (NO_REST): with the hold the bias error stays below ``bound``; without
+    multirotor in aggressive flight, never at rest (NO_REST): with the hold the bias error
+    stays below ``bound``; without
     it (the mechanism removed, and the slow-innovation variance that reads its statistics) it
     is at least ``factor`` times larger (the
     vertical axis runs to 7-18 deg/s: the bias that stops the turn; on the vehicle the

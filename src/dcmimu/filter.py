@@ -507,7 +507,8 @@ def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
             progress(e, n)
     return Result(
         yaw=out_yaw[:, 0], _yaw3=out_yaw, bias=out_x[:, 3:],
-        bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a, dcm=out_x[:, :3], status=status, dt=h, cov=out_P if cov else None, params=params,
+        bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a, dcm=out_x[:, :3],
+        status=status, dt=h, cov=out_P if cov else None, params=params,
         gyr_scale=_scale_of(st, cfg),
         state=_state_from_raw(st, cfg, float(np.asarray(t, dtype=np.float64)[-1]) if t is not None else None),
     )
