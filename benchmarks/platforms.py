@@ -49,6 +49,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  no bias hold (nor slow-innovation R)", D.replace(bias_hold=None, slow_innovation=None)),
         ("  hold without the bias-std fade", D.replace(bias_hold=D.bias_hold.replace(bias_std=0.0))),
         ("  hold without the rate condition", D.replace(bias_hold=D.bias_hold.replace(tilt_rate=0.0))),
+        ("  hold in full, without the fade", D.with_values({"bias_hold.horizontal": 1.0, "bias_hold.bias_std": 0.0})),
         ("  rest as before (acc 0.2, no vib. drift)", D.with_values({"rest.acc_thresh": 0.2,
                                                                   "rest.drift_per_vibration": 0.0})),
         ("  rest: accelerometer threshold 2 m/s2", D.with_values({"rest.acc_thresh": 2.0})),
