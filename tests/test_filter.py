@@ -549,10 +549,11 @@ def test_motion_bias_memory_needs_a_long_enough_motion():
 
 
 def test_motion_bias_memory_clips_an_implausible_offset():
-    """An offset beyond 3 motion_bias.std (here 2 deg/s in motion) is kept only up to that."""
+    """An offset beyond 3 motion_bias.std (here 2 deg/s in motion) is kept only up to that
+    (memory_follow off: the whole offset, however far the accelerometer followed gravity)."""
     offset = (2.0, -2.0, 0.05)
     gyr, acc, rate, up, moving, rest_bias = _rest_motion_rest_motion(offset=offset)
-    f = DCMIMU(Params())
+    f = DCMIMU(Params().with_values({"motion_bias.memory_follow": False}))
     lim = 3.0 * Params().motion_bias.std
     learnt = None
     for k in range(len(gyr)):

@@ -469,3 +469,47 @@ def test_the_raw_accelerometer_is_trusted_at_a_quiet_rest_only():
         a = estimate(sim.gyr, sim.acc, t=sim.t)
         b = estimate(sim.gyr, sim.acc, t=sim.t, params=plain)
         assert np.array_equal(a.quat, b.quat) == (platform != "handheld"), platform
+
+
+def _vehicle_score(params, rate=30.0, grade="industrial"):
+    from dcmimu.experiments import recordings as R
+
+    sim = platform_recording("vehicle", rate, grade, seed=0)
+    case = R.case_from_simulation("vehicle", sim)
+    return R.score(case, R.dcmimu_estimator(params)(case))
+
+
+@pytest.mark.parametrize("rate", [30.0, 100.0])
+def test_a_sustained_acceleration_keeps_the_hold_from_fading_after_a_stop(rate):
+    """Industrial part (offsets within 0.2 deg/s), a vehicle that stops now and then: each stop
+    measures the bias well, and the hold's fade would then let the turns and braking that
+    follow teach it a bias. The slow innovation keeps the hold on: bias error after 10 s under
+    0.5 deg/s (measured 0.40, 0.37); with slow_innovation.hold_std = 0 (the mechanism removed)
+    0.78-0.87."""
+    on = _vehicle_score(Params(), rate)
+    off = _vehicle_score(Params().with_values({"slow_innovation.hold_std": 0.0}), rate)
+    assert on.bias_error < 0.5
+    assert off.bias_error > 0.7
+
+
+def test_the_motion_bias_memory_keeps_only_what_the_accelerometer_supported():
+    """The same vehicle: the offset its motion taught the bias is mostly its accelerations (the
+    accelerometer does not follow gravity, the hold is shut), and kept whole it comes back at
+    every start after a stop: bias error 0.71 deg/s against 0.40 with memory_follow."""
+    on = _vehicle_score(Params())
+    off = _vehicle_score(Params().with_values({"motion_bias.memory_follow": False}))
+    assert on.bias_error < 0.5
+    assert off.bias_error > 0.6
+
+
+def test_the_new_hold_and_memory_options_leave_a_handheld_alone():
+    """Where the accelerometer follows gravity (the simulated handheld: the hold open, its slow
+    innovation small) neither option changes the estimates by more than 1e-3 deg/s or deg
+    (measured 1e-5 and less)."""
+    sim = platform_recording("handheld", 100.0, "consumer", seed=0)
+    base = estimate(sim.gyr, sim.acc, t=sim.t, params=Params())
+    for change in ({"slow_innovation.hold_std": 0.0}, {"motion_bias.memory_follow": False}):
+        other = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values(change))
+        assert np.degrees(np.abs(base.bias - other.bias).max()) < 1e-3
+        cosang = np.clip(np.sum(base.dcm * other.dcm, axis=1), -1.0, 1.0)
+        assert np.degrees(np.arccos(cosang).max()) < 1e-3

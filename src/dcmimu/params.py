@@ -251,15 +251,25 @@ class MotionBias(_Group):
         the rest before it; when motion resumes after the next rest, the bias estimate starts
         from the new rest bias plus that offset. Each axis of the offset is clipped to 3·std.
         It matters on recordings with breaks. 0 = no memory.
+    memory_follow : bool
+        Keep the offset only as far as the bias hold (:class:`BiasHold`) is open when the rest
+        begins, i.e. as far as the accelerometer was shown to follow gravity in that motion
+        (default True; no effect without the hold). The offset is then a bias the motion's
+        tilt corrections supported. A vehicle's or a multirotor's accelerometer does not follow
+        gravity, and what the bias learnt in its motion is mostly its sustained accelerations:
+        kept and re-applied at every start after a stop, it came back as a 0.5–1 °/s error on
+        the simulated vehicles (``benchmarks/platforms.py``, row "memory kept whole").
     """
 
     std: float = math.radians(0.3)
     memory_s: float = 10.0
+    memory_follow: bool = True
 
     SWITCH: ClassVar[str] = "std"
     OFF: ClassVar[dict] = dict(std=0.0, memory_s=0.0)
     POSITIVE: ClassVar[tuple] = ("std",)
     NON_NEGATIVE: ClassVar[tuple] = ("memory_s",)
+    BOOLS: ClassVar[tuple] = ("memory_follow",)
 
 
 @dataclass(frozen=True)
@@ -318,7 +328,8 @@ class BiasHold(_Group):
     tilt_rate : float
         Rad/s (default 10 °/s). 0 = the rate condition off.
     bias_std : float
-        Rad/s (default 1 °/s). 0 = no fade.
+        Rad/s (default 1 °/s). 0 = no fade. The fade is undone while the innovation varies
+        slowly (:class:`SlowInnovation` ``hold_std``).
     horizontal : float
         0–1 (default 0.8): the part of the hold applied to the bias components across the
         gravity direction c (the horizontal ones); the component along c is held in full.
@@ -425,15 +436,26 @@ class SlowInnovation(_Group):
         (default 0.75).
     tau_s : float
         Time constant of its mean and variance, s (default 3).
+    hold_std : float
+        Rad (default 0.7°; 0 = off). v also keeps the bias hold from fading: the hold's fade
+        after a rest (:class:`BiasHold` ``bias_std``) is undone by the fraction v/(v +
+        hold_std²). The fade assumes that a bias the rest measured well is moved little by
+        the updates in motion; that holds for zero-mean acceleration (a hand's translation,
+        √v ≈ 0.4° on BROAD's fast translation), not for a sustained one (a vehicle's turns
+        and braking, a multirotor's tilting: √v of 3–5°), whose innovation stays the same for
+        seconds, just as a bias's would. Without it the simulated vehicles learnt 0.6–1.4 °/s
+        of bias after their stops (row "hold fades at every sustained acceleration").
     """
 
     r_s: float = 3.0
     smooth_s: float = 0.75
     tau_s: float = 3.0
+    hold_std: float = math.radians(0.7)
 
     SWITCH: ClassVar[str] = "r_s"
     OFF: ClassVar[dict] = dict(r_s=0.0)
     POSITIVE: ClassVar[tuple] = ("r_s", "smooth_s", "tau_s")
+    NON_NEGATIVE: ClassVar[tuple] = ("hold_std",)
 
 
 @dataclass(frozen=True)

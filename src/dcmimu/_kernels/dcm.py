@@ -457,8 +457,10 @@ def _rest_transitions(st, cfg, at_rest, nine, coupled, h):
         # before it; beyond three sigma of the motion-bias prior it is likelier a misestimate
         if st[I_BVALID] != 0.0 and st[I_MOVE_T] >= cfg[C_MEMORY_S]:
             lim = 3.0 * math.sqrt(cfg[C_MOTION_BIAS_VAR])
+            # (memory_follow) as far as the accelerometer followed gravity: the hold is open
+            kept = 1.0 - _hold_shut(st, cfg) if cfg[C_MEMORY_FOLLOW] != 0.0 else 1.0
             for i in range(3):
-                st[I_DOFF + i] = min(max(st[I_B + i] - st[I_BSTART + i], -lim), lim)
+                st[I_DOFF + i] = kept * min(max(st[I_B + i] - st[I_BSTART + i], -lim), lim)
             st[I_DVALID] = 1.0
     if memory:
         if at_rest:
@@ -752,22 +754,34 @@ def _bias_var(st, nine):
 
 
 @njit(**_NB)
-def _hold_fraction(st, cfg, nine):
-    """How much of the accelerometer's correction of the bias (and scale) states to take back:
-    HOLD (1 - w), w from :func:`_follow_weight`; once a rest has measured the bias, times
-    vb / (vb + HOLD_BIAS_STD^2) with vb the mean bias variance (the hold fades as far as the
-    rest made the bias known; learning in motion alone does not fade it)."""
-    fade = 1.0
-    sr = cfg[C_HOLD_BIAS_STD]
-    if sr > 0.0 and st[I_RESTSEEN] != 0.0:  # a rest has measured the bias: what is left uncertain
-        vb = _bias_var(st, nine)
-        fade = vb / (vb + sr * sr)
+def _hold_shut(st, cfg):
+    """HOLD (1 - w), w from :func:`_follow_weight`, ramped open from HOLD_OPEN - HOLD_RAMP to
+    HOLD_OPEN: how far the hold is shut before any fade (0 without the hold)."""
     w = _follow_weight(st, cfg)
     u = 1.0 - w
     top = cfg[C_HOLD_OPEN]
     if top > 0.0:  # open once the accelerometer clearly follows: full at top - HOLD_RAMP, none at top
         u *= min(1.0, max(0.0, (top - w) / HOLD_RAMP))
-    return cfg[C_HOLD] * u * fade
+    return cfg[C_HOLD] * u
+
+
+@njit(**_NB)
+def _hold_fraction(st, cfg, nine):
+    """How much of the accelerometer's correction of the bias (and scale) states to take back:
+    :func:`_hold_shut`; once a rest has measured the bias, times the fade vb / (vb +
+    HOLD_BIAS_STD^2) with vb the mean bias variance (the hold fades as far as the rest made the
+    bias known; learning in motion alone does not fade it), the fade undone by the fraction
+    v / (v + SLOWINN_HOLD) of the slow innovation variance v (a sustained acceleration moves
+    even a known bias)."""
+    fade = 1.0
+    sr = cfg[C_HOLD_BIAS_STD]
+    if sr > 0.0 and st[I_RESTSEEN] != 0.0:  # a rest has measured the bias: what is left uncertain
+        vb = _bias_var(st, nine)
+        fade = vb / (vb + sr * sr)
+        if cfg[C_SLOWINN_HOLD] > 0.0:
+            v = st[I_INV]
+            fade += (1.0 - fade) * v / (v + cfg[C_SLOWINN_HOLD])
+    return _hold_shut(st, cfg) * fade
 
 
 @njit(**_NB)

@@ -140,6 +140,7 @@ CONFIG = (
                                                   "(about the vertical), s; 0 = from the start of rest"),
     ("MOTION_BIAS_VAR", "motion_bias.std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
     ("MEMORY_S", "motion_bias.memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
+    ("MEMORY_FOLLOW", "motion_bias.memory_follow", FLAG, "1 = the offset kept as far as the bias hold is open"),
     ("SCALE_P0", "gyr_scale.std", SQUARE, "prior variance of the scale errors; 0 = the 6-state filter"),
     ("Q_SCALE_K", "gyr_scale.q2", VALUE, "random walk of the scale errors"),
     ("R_STILL", "slow_turn.r_acc2", VALUE, "extra accelerometer variance while turning slowly; 0 = off"),
@@ -163,6 +164,8 @@ CONFIG = (
                                                 "while the accelerometer does not follow gravity, s; 0 = off"),
     ("SLOWINN_SMOOTH_S", "slow_innovation.smooth_s", VALUE, "time constant of each of the two stages of the low-pass of the innovation, s"),
     ("SLOWINN_TAU_S", "slow_innovation.tau_s", VALUE, "time constant of its mean and variance, s"),
+    ("SLOWINN_HOLD", "slow_innovation.hold_std", SQUARE, "slow innovation variance at which the hold's fade "
+                                                        "is undone by half; 0 = off"),
     ("START_S", "start.window_s", VALUE, "for this long (s of accelerometer data) c is the gyroscope-turned mean of the "
                                           "samples so far; 0 = off"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
