@@ -80,16 +80,21 @@ def store(arr: str, outs: list[str], n: int) -> list[str]:
     return [f"    {arr}[{k}] = {o}" + (f"  # {lb}" if lb else "") for k, (o, lb) in enumerate(zip(outs, lab))]
 
 
-def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6, out: str = "") -> str:
+def emit(name: str, args: list[str], outs: list[sp.Expr], doc: str, n: int = 6, out: str = "",
+         pre: list[tuple[sp.Symbol, sp.Expr]] = ()) -> str:
     """One numba function. The arrays "P" (the upper triangle of the covariance, 21 entries or
     45 with n = 9), "K" and "M" (6x3 or 9x3, row-major) are read into locals first; the results
     are returned as a tuple (``out`` = ""), or written into P in place (``out`` = "P": every
     input has been read before the first write), or into the output array K or M appended to
-    the arguments."""
+    the arguments. ``pre``: named intermediates (symbol, expression), computed first, in order,
+    that the results are written in (a structure the common-subexpression search would not find
+    in the expanded form)."""
     reps, red = sp.cse(outs, symbols=sp.numbered_symbols("t"), optimizations="basic")
     sig = args + ([out] if out and out not in args else [])
     lines = ["", "", "@njit(**_NB)"] + wrap(f"def {name}(", sig, "):", indent="") + [f'    """{doc}"""']
     lines += unpack(args, n)
+    for s, e in pre:
+        lines.append(f"    {s} = {code(e)}")
     for s, e in reps:
         lines.append(f"    {s} = {code(e)}")
     exprs = [code(e) for e in red]
@@ -273,10 +278,19 @@ def generate() -> str:
     std = IKH * P
     parts.append(emit("update_cov", ["P", "K"], [std[i, j] for i, j in IDX],
                       "Standard-form update P = (I - K H) P (upper triangle).", out="P"))
-    jos = IKH * P * IKH.T + r * K * K.T
+    # Joseph form (I - K H) P (I - K H)^T + r K K^T = P - K M^T - M K^T + K S K^T with M = P H^T =
+    # P[:, 0:3] and S = H P H^T + r I, written as P - K M^T + D K^T, D = K S - M (6x3): the same
+    # matrix in 180 products instead of the expanded form's 267
+    Mj = P[:, 0:3]
+    Sj = P[0:3, 0:3] + r * sp.eye(3)
+    Dj = sp.Matrix(6, 3, sp.symbols(" ".join(f"d{i}{j}" for i in range(6) for j in range(3))))
+    dvals = K * Sj - Mj
+    jos = P - K * Mj.T + Dj * K.T
     parts.append(emit("update_cov_joseph", ["P", "K", "r"],
                       [jos[i, j] for i, j in IDX],
-                      "Joseph-form update P = (I - K H) P (I - K H)^T + r K K^T (upper triangle).", out="P"))
+                      "Joseph-form update P = (I - K H) P (I - K H)^T + r K K^T (upper triangle), computed\n"
+                      "    as P - K M^T + D K^T with M = P[:, 0:3], D = K (M[0:3] + r I) - M.", out="P",
+                      pre=[(Dj[i, j], dvals[i, j]) for i in range(6) for j in range(3)]))
 
     # update through the carried low-pass, whose turning depends on the bias estimate:
     # z/g0 = c + G b + v with G = -S/g0 (S = d m / d b, 3x3 row-major g00..g22), H = [I G]

@@ -492,10 +492,7 @@ def _with_heading(res: Result, hrun: "_heading.HeadingRun") -> Result:
 def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
     """The filter over every sample, in chunks."""
     n = g.shape[0]
-    out_x = np.empty((n, 6))
-    out_pd = np.empty((n, 3))
-    out_yaw = np.empty((n, 3))
-    out_a = np.empty((n, 3))
+    out_x, out_pd, out_yaw, out_a = _blocks(n, (6, 3, 3, 3))
     n_x = 9 if cfg[_k.C_SCALE_P0] > 0.0 else 6
     out_P = np.empty((n if cov else 0, n_x, n_x))
     status = np.empty(n, dtype=np.int8)
@@ -512,6 +509,22 @@ def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
         gyr_scale=_scale_of(st, cfg),
         state=_state_from_raw(st, cfg, float(np.asarray(t, dtype=np.float64)[-1]) if t is not None else None),
     )
+
+
+def _blocks(n: int, widths: tuple[int, ...]) -> list[np.ndarray]:
+    """C-contiguous (n, w) arrays for the widths, carved one after another out of one buffer.
+
+    One allocation instead of several: numpy asks the kernel for huge pages from 4 MiB on
+    (about 35,000 samples of these outputs), and the separate arrays each stayed below that, so
+    every 4 kB page cost a fault on first write (about 3 µs each on these machines: 0.09 µs a
+    sample, a third of the published filter's own time).
+    """
+    buf = np.empty(n * sum(widths))
+    out, at = [], 0
+    for w in widths:
+        out.append(buf[at:at + n * w].reshape(n, w))
+        at += n * w
+    return out
 
 
 def _scale_of(st: np.ndarray, cfg: np.ndarray) -> Optional[np.ndarray]:

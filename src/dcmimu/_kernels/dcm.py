@@ -45,8 +45,13 @@ H_MAX = 1e5
 # stage functions can pass ``st`` and take views of it for free (with it, the atomic
 # increments and decrements cost 0.1-0.2 us a step)
 _NB = dict(cache=True, nogil=True, error_model="numpy", _nrt=False)
+#: The stage functions and their helpers are inlined into :func:`step` (numba IR inlining): a
+#: call passes every array as seven values and keeps the compiler from optimising across the
+#: stages; inlined, the published filter runs in about three quarters of the time
+#: (``benchmarks/speed.py``). :func:`step` itself stays a function, called once per sample.
+_STAGE = dict(_NB, inline="always")
 #: Position of (i, j), i <= j, in an n x n upper triangle (compiled, for the kernels).
-tri = njit(**_NB)(_tri)
+tri = njit(**_STAGE)(_tri)
 
 #: Upper-triangle positions of the bias variances (3,3), (4,4), (5,5) and of the (b, b) block,
 #: for the 6- and the 9-state covariance.
@@ -58,13 +63,13 @@ T6 = _tri(5, 5, 6) + 1
 T9 = _tri(8, 8, 9) + 1
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def n_states(st):
     """6, or 9 once the covariance holds the scale-error states."""
     return 9 if st[I_NINE] != 0.0 else 6
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def rotation(w0, w1, w2, h):
     """Transition matrix A (row-major 9-tuple) of a vector fixed in the world, seen from a
     frame turning at w (rad/s) for h (s): v(t + h) = A v(t), A = exp(-[w]x h) exactly."""
@@ -87,7 +92,7 @@ def rotation(w0, w1, w2, h):
             sn * w1 + cs * w2 * w0, -sn * w0 + cs * w2 * w1, ct + cs * w2 * w2)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _inv3(s00, s01, s02, s11, s12, s22):
     """Upper triangle of the inverse of a symmetric 3x3 matrix, by its adjugate."""
     i00 = s11 * s22 - s12 * s12
@@ -100,7 +105,7 @@ def _inv3(s00, s01, s02, s11, s12, s22):
     return i00 * idet, i01 * idet, i02 * idet, i11 * idet, i12 * idet, i22 * idet
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def set_dcm(st, c1, c2, c3):
     """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
     st[I_C] = c1
@@ -119,7 +124,7 @@ def set_dcm(st, c1, c2, c3):
     st[I_ROW + 2] = (c2 * sy - c1 * c3 * cy) / d
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _turn_sensitivity(st, A, n0, n1, n2):
     """S- = A S - [n]x for the low-pass sensitivity S = d m / d b (n = h g0 c_mid)."""
     S = I_SLP
@@ -137,7 +142,7 @@ def _turn_sensitivity(st, A, n0, n1, n2):
     st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _turn_sensitivity_k(st, A, n0, n1, n2, u0, u1, u2):
     """S_k- = A S_k - [n]x diag(u) for the low-pass sensitivity S_k = d m / d k (n = h g0 c_mid)."""
     S = I_SK
@@ -155,7 +160,7 @@ def _turn_sensitivity_k(st, A, n0, n1, n2, u0, u1, u2):
     st[S + 8] = A[6] * s02 + A[7] * s12 + A[8] * s22
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def init_state(st, c, b, p_dcm2, p_bias2):
     """Fill ``st`` with DCM vector ``c`` (normalised), bias ``b`` and diagonal P0, yaw 0."""
     st[:] = 0.0
@@ -173,7 +178,7 @@ def init_state(st, c, b, p_dcm2, p_bias2):
         st[I_ACC + i] = np.nan
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _state_finite(st):
     """Are x, the covariance's diagonal, the yaw and the low-pass finite? (one sum: a NaN or
     inf shows; one that starts off the diagonal reaches it, and c, within a step)"""
@@ -184,7 +189,7 @@ def _state_finite(st):
     return math.isfinite(acc)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _restart(st, cfg, ax, ay, az, acc_ok):
     """Start the filter again, as at its first sample, after a step that would have left the
     state non-finite: c from this accelerometer sample (else vertical), b = 0, P0, the yaw kept
@@ -208,7 +213,7 @@ def _restart(st, cfg, ax, ay, az, acc_ok):
     return STATUS_RESTARTED
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def init_cov9(st, p_scale2):
     """Turn the 6-state triangle in P into the 9-state one; the scale errors uncorrelated,
     variance p_scale2."""
@@ -220,7 +225,7 @@ def init_cov9(st, p_scale2):
     st[I_NINE] = 1.0
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
     """Stage 1: c from the first accelerometer sample, the low-passes' first values, the
     low-pass gains for this period (once while h stays the same), the 9-state covariance."""
@@ -253,7 +258,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         init_cov9(st, cfg[C_SCALE_P0])
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _reset_c_cov(st, cfg):
     """The rows of c in P: variance P_DCM2_ACCEL, uncorrelated (P_DCM2_ACCEL 0: unchanged)."""
     if cfg[C_P_DCM2_ACCEL] > 0.0:
@@ -263,7 +268,7 @@ def _reset_c_cov(st, cfg):
                 st[I_P + tri(i, j, n)] = cfg[C_P_DCM2_ACCEL] if j == i else 0.0
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _predict(st, cfg, gx, gy, gz, h, nine):
     """Stage 2: c- = c + h (c x w) (paper) or exp(-[w]x h) c, P- = F P F^T + Q(h). Leaves the
     previous c in PC, u = g - b in U, w in WR, A and s of F in A and S, c- in C."""
@@ -320,7 +325,7 @@ def _predict(st, cfg, gx, gy, gz, h, nine):
         st[I_A + i] = A[i]
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _put3(v, v0, v1, v2):
     """v[0:3] = v0, v1, v2 (v a 3-slot view of st: one compiled version for every slot)."""
     v[0] = v0
@@ -328,7 +333,7 @@ def _put3(v, v0, v1, v2):
     v[2] = v2
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _record(st, nine):
     """Stage 3 (smoother only): keep x-, P-, A, s (and u) of this step in REC."""
     n = 9 if nine else 6
@@ -346,7 +351,7 @@ def _record(st, nine):
             st[R + n + T + 12 + i] = st[I_U + i]
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
     """Stage 4: at rest when the gyroscope and the accelerometer have stayed close to their
     low-passes for REST_MIN_S, the steady rate is explained by the bias (gate, with the bias
@@ -400,7 +405,7 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
     return st[I_REST_T] >= cfg[C_REST_MIN_S]
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _drift_tol(st, cfg):
     """How far the accelerometer's low-pass may move over a still period, m/s^2: REST_ACC_DRIFT
     plus REST_DRIFT_VIB times the RMS vibration beyond a quiet accelerometer (sqrt(DEV[1] -
@@ -409,7 +414,7 @@ def _drift_tol(st, cfg):
     return cfg[C_REST_ACC_DRIFT] + cfg[C_REST_DRIFT_VIB] * math.sqrt(vib2) if vib2 > 0.0 else cfg[C_REST_ACC_DRIFT]
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _motion_resumes(st, cfg, nine, coupled):
     """Stage 5a: the zero-rate update measured the bias at zero rate; in motion the bias
     differs by rate-dependent errors: add their variance, and (memory on) start from the
@@ -445,7 +450,7 @@ def _motion_resumes(st, cfg, nine, coupled):
         st[I_REC + n + bb[5]] += q
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _rest_transitions(st, cfg, at_rest, nine, coupled, h):
     """Stage 5: motion resuming (5a), rest beginning (keep the motion-bias offset), and the
     clocks of the motion-bias memory."""
@@ -470,7 +475,7 @@ def _rest_transitions(st, cfg, at_rest, nine, coupled, h):
     st[I_REST] = 1.0 if at_rest else 0.0
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _shift_by(st, S, d0, d1, d2):
     """m += S d for the 3x3 sensitivity at st[S:S + 9]."""
     for i in range(3):
@@ -488,7 +493,7 @@ HOLD_RAMP = 0.4
 VERTICAL_UNKNOWN = 1e6
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _follow_stats(st, cfg, ax, ay, az, h):
     """Low-passed statistics of how the accelerometer direction moves, per window of at least
     FOLLOW_WINDOW_S: D = |p|^2 / T^2 and N = (d . p) / T^2, with d the direction's measured
@@ -538,7 +543,7 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     st[I_FOLT] = 0.0
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest):
     """Stage 6: the measurement Z. With the low-pass on, m is turned by A, its sensitivities
     to b (and k) are turned with it, the sample enters with a weight-normalised gain; at rest
@@ -581,7 +586,7 @@ def _carry_lowpass(st, cfg, ax, ay, az, acc_ok, coupled, nine, raw_at_rest):
         _put3(st[I_Z:I_Z + 3], m0, m1, m2)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
     """Stage 7: the accelerometer variance r (units of g0^2): adaptive in the acceleration
     left in the measurement, larger while turning slowly (faded while the bias is unknown),
@@ -622,7 +627,7 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
     return r
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _sustained_variance(st, cfg):
     """Stage 7a: a horizontal acceleration a raises the specific force to sqrt(g0^2 + a^2), by
     about a^2 / (2 g0), and tilts the apparent vertical by a / g0; zero-mean motion leaves no
@@ -636,7 +641,7 @@ def _sustained_variance(st, cfg):
     return cfg[C_SUSTAINED_R_S] * 2.0 * g0 * max(0.0, st[I_DNORM] - cfg[C_SUSTAINED_TOL])
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _slow_innovation_variance(st, cfg):
     """Stage 7b: where the accelerometer does not follow gravity (u = (1 - kappa) D / E from
     :func:`_follow_parts`), the innovation y = z/g0 - c is acceleration: y low-passed twice
@@ -662,7 +667,7 @@ def _slow_innovation_variance(st, cfg):
     return cfg[C_SLOWINN_R_S] * st[I_INV] * u
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _correct(st, n, y0, y1, y2):
     """x += K y for the n x 3 gain in GAIN (x = c, b and, n = 9, k)."""
     K = st[I_GAIN:I_GAIN + 27]
@@ -670,7 +675,7 @@ def _correct(st, n, y0, y1, y2):
         st[I_C + i] += K[3 * i] * y0 + K[3 * i + 1] * y1 + K[3 * i + 2] * y2
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _coupling(st, g0, S):
     """G = -S / g0 for the sensitivity at st[S:S + 9] (SLP: bias, SK: scale), row-major."""
     f = -1.0 / g0
@@ -678,7 +683,7 @@ def _coupling(st, g0, S):
             f * st[S + 6], f * st[S + 7], f * st[S + 8])
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _hold_bias(st, nine, f, hz, K, M, y0, y1, y2):
     """Take back the fraction f of the correction of the bias (and scale) states, K_x y for
     the rows x = 3.., after the standard update with K (of the bias components across c only
@@ -702,7 +707,7 @@ def _hold_bias(st, nine, f, hz, K, M, y0, y1, y2):
             P[tri(i, j, n)] += u0 * K[3 * j] + u1 * K[3 * j + 1] + u2 * K[3 * j + 2]
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def held_bias(c0, c1, c2, v0, v1, v2, hz):
     """B v for a bias vector v: its component along c plus hz times its component across c,
     B = c c^T/|c|^2 + hz (I - c c^T/|c|^2) (the bias hold's split; also the smoother's)."""
@@ -711,7 +716,7 @@ def held_bias(c0, c1, c2, v0, v1, v2, hz):
     return hz * v0 + d * c0, hz * v1 + d * c1, hz * v2 + d * c2
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _project_hold_rows(st, K, M, hz):
     """Replace the bias rows (3-5) of K and M, column by column, by B times them
     (:func:`held_bias`)."""
@@ -723,7 +728,7 @@ def _project_hold_rows(st, K, M, hz):
             X[9 + col], X[12 + col], X[15 + col] = held_bias(c0, c1, c2, X[9 + col], X[12 + col], X[15 + col], hz)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _follow_parts(st, cfg):
     """(kappa, D, E): kappa = N / D clipped to [0, 1] (0 before any data), how far the
     accelerometer direction moves as the gyroscope turns a world-fixed direction; D / E = D /
@@ -738,7 +743,7 @@ def _follow_parts(st, cfg):
     return kap, D, D if D > 0.0 else 1.0
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _follow_weight(st, cfg):
     """w = kappa D / E in [0, 1] (:func:`_follow_parts`): the accelerometer direction follows
     gravity, and fast enough to be told from acceleration."""
@@ -746,14 +751,14 @@ def _follow_weight(st, cfg):
     return kap * D / E
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _bias_var(st, nine):
     """Mean of the three bias variances."""
     bb = BB9 if nine else BB6
     return (st[I_P + bb[0]] + st[I_P + bb[3]] + st[I_P + bb[5]]) / 3.0
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _hold_shut(st, cfg):
     """HOLD (1 - w), w from :func:`_follow_weight`, ramped open from HOLD_OPEN - HOLD_RAMP to
     HOLD_OPEN: how far the hold is shut before any fade (0 without the hold)."""
@@ -765,7 +770,7 @@ def _hold_shut(st, cfg):
     return cfg[C_HOLD] * u
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _hold_fraction(st, cfg, nine):
     """How much of the accelerometer's correction of the bias (and scale) states to take back:
     :func:`_hold_shut`; once a rest has measured the bias, times the fade vb / (vb +
@@ -784,7 +789,7 @@ def _hold_fraction(st, cfg, nine):
     return _hold_shut(st, cfg) * fade
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
     """Stage 8: z/g0 = c + v with H = [I 0] (raw sample or uncoupled low-pass), or H = [I G]
     (G = -S/g0) through the coupled low-pass; the 9-state filter always takes H = [I G Gk].
@@ -829,7 +834,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
         st[I_HOLDF] = hold
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _update_direct(st, cfg, P, K, r, y0, y1, y2):
     """H = [I 0] (6 states): S = Pcc + r I (diagonal clamped to S_CLAMP), standard or Joseph form."""
     s00 = P[CC6[0]] + r
@@ -849,7 +854,7 @@ def _update_direct(st, cfg, P, K, r, y0, y1, y2):
         _ekf.update_cov(P, K)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _start_from_mean(st, cfg):
     """Stage 8s (start.window_s): while the low-pass holds less than WSTART of data, c is its
     direction m/|m|, the gyroscope-turned mean of the samples so far, instead of an update."""
@@ -862,7 +867,7 @@ def _start_from_mean(st, cfg):
         _reset_c_cov(st, cfg)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _zero_rate_update(st, cfg, nine, h):
     """Stage 9: at rest the low-passed gyroscope measures the bias, H = [0 I (0)]."""
     st[I_RESTSEEN] = 1.0
@@ -904,7 +909,7 @@ def _zero_rate_update(st, cfg, nine, h):
         _ekf.update_cov_bias(P, K)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _project(st, nine, updated, ax, ay, az, g0):
     """Stage 11: c onto |c| = 1, P <- J P J^T with J = blockdiag((I - u u^T)/L, I); the
     non-gravitational acceleration of this sample (NaN without an update)."""
@@ -927,7 +932,7 @@ def _project(st, nine, updated, ax, ay, az, g0):
         _put3(st[I_ACC:I_ACC + 3], np.nan, np.nan, np.nan)
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _yaw(st, cfg, gx, gy, gz, h, nine):
     """Stage 12: relative yaw from the rate corrected with the a-posteriori bias (and scale):
     published (two rows of R rebuilt from the previous yaw and c) or the turned first row."""
@@ -965,7 +970,7 @@ def _yaw(st, cfg, gx, gy, gz, h, nine):
         st[I_SY] = R21 / nr
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def _skip(st, h):
     """A sample without a finite gyroscope reading: nothing changes, h is carried over."""
     st[I_PEND] += h
@@ -1038,7 +1043,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     return status
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def advance_row(st, B, v0, v1, v2, h, exact):
     """Turn the first row r1 of R (north axis in the sensor frame) over h, re-orthogonalise
     it against the current c; return R11 and R21 = (c x r1)[0]. ``exact``: by the transition
@@ -1077,7 +1082,7 @@ def advance_row(st, B, v0, v1, v2, h, exact):
     return n0, u1 * n2 - u2 * n1
 
 
-@njit(**_NB)
+@njit(**_STAGE)
 def quat_from_state(c0, c1, c2, cy, sy, q):
     """Write the sensor-to-navigation quaternion (w, x, y, z) of DCM vector c and yaw into q."""
     cp = math.sqrt(c1 * c1 + c2 * c2)

@@ -324,7 +324,7 @@ def step(hs, hc, q, m, dt):
     flag = _step_core(hs, hc, q, m, dt)
     if hc[D_SELF_S] > 0.0 and flag != NO_MAG and hs[J_INIT] != 0.0:
         if _self_calibrate(hs, hc, m, dt, flag):
-            flag = HARD_IRON
+            return HARD_IRON
     return flag
 
 
