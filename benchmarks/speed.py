@@ -33,7 +33,7 @@ def best(fn, repeat):
 
 
 def _read_all(res) -> None:
-    res.quat, res.roll, res.pitch
+    res.yaw, res.quat, res.roll, res.pitch
 
 
 def load():
@@ -96,16 +96,16 @@ def main() -> None:
                           ("dcmimu.estimate, Params.paper()", dcmimu.Params.paper())):
         t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, params=params), args.repeat)
         rows.append((label, t / n * 1e6))
-        # quat, roll and pitch are made when first read: the same with all three read
+        # yaw, quat, roll and pitch are made when first read: the same with all four read
         t = best(lambda: _read_all(dcmimu.estimate(gyr, acc, rate=rate, params=params)), args.repeat)
-        rows.append(("  the same, then .quat, .roll and .pitch read", t / n * 1e6))
+        rows.append(("  the same, then .yaw, .quat, .roll, .pitch read", t / n * 1e6))
     # the compiled loop alone, outputs allocated once (what estimate adds is input checks,
     # allocation of the result arrays and the unit plausibility check)
     from dcmimu._kernels import dcm as _k
     from dcmimu.filter import _config
 
     params, cfg = _config(dcmimu.Params(), "accel")
-    outs = (np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3)), np.empty((0, 6, 6)),
+    outs = (np.empty((n, 6)), np.empty((n, 3)), np.empty((n, 2)), np.empty((n, 3)), np.empty((0, 6, 6)),
             np.empty(n, np.int8))
     h = np.full(n, 1.0 / rate)
     run_batch = aot.native(_k.run_batch)

@@ -83,11 +83,10 @@ class Result:
         sensor became the new hard-iron offset, 4 a lasting disturbance became the new
         reference field (``dcmimu.heading.MAG_*``).
 
-    ``quat``, ``roll`` and ``pitch`` are derived from ``dcm`` and the yaw when first read (the
-    filter's loop records only its state), then kept.
+    ``yaw``, ``quat``, ``roll`` and ``pitch`` are derived from ``dcm`` and the yaw's cosine
+    and sine when first read (the filter's loop records only its state), then kept.
     """
 
-    yaw: np.ndarray
     bias: np.ndarray
     bias_std: np.ndarray
     acc_ng: np.ndarray
@@ -100,8 +99,9 @@ class Result:
     state: Optional["FilterState"] = None
     heading_std: Optional[np.ndarray] = None
     mag_status: Optional[np.ndarray] = None
-    #: (N, 3) yaw, its cosine and its sine as the filter recorded them (for ``quat``)
-    _yaw3: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
+    #: (N, 2) the yaw's cosine and sine as the filter recorded them (for ``yaw`` and ``quat``)
+    _cs: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
+    _yaw: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
     _quat: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
     _roll_pitch: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
 
@@ -109,12 +109,21 @@ class Result:
         return self.dcm.shape[0]
 
     @property
+    def yaw(self) -> np.ndarray:
+        """(N,) yaw, rad; see the class docstring."""
+        y = self._yaw
+        if y is None:
+            y = np.arctan2(self._cs[:, 1], self._cs[:, 0])
+            object.__setattr__(self, "_yaw", y)
+        return y
+
+    @property
     def quat(self) -> np.ndarray:
         """(N, 4) orientation quaternion (w, x, y, z); see the class docstring."""
         q = self._quat
         if q is None:
             q = np.empty((self.dcm.shape[0], 4))
-            _quats(np.ascontiguousarray(self.dcm), self._yaw3, q)
+            _quats(np.ascontiguousarray(self.dcm), self._cs, q)
             object.__setattr__(self, "_quat", q)
         return q
 
@@ -485,25 +494,25 @@ def _with_heading(res: Result, hrun: "_heading.HeadingRun") -> Result:
     """``res`` with the absolute orientation of the heading filter (roll and pitch untouched)."""
     yaw = np.angle(np.exp(1j * (res.yaw + hrun.offset)))
     st = None if res.state is None else dataclasses.replace(res.state, heading=hrun.state)
-    return dataclasses.replace(res, _quat=hrun.quat, _yaw3=None, yaw=yaw, heading_std=hrun.heading_std,
+    return dataclasses.replace(res, _quat=hrun.quat, _cs=None, _yaw=yaw, heading_std=hrun.heading_std,
                                mag_status=hrun.status, state=st)
 
 
 def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
     """The filter over every sample, in chunks."""
     n = g.shape[0]
-    out_x, out_pd, out_yaw, out_a = _blocks(n, (6, 3, 3, 3))
+    out_x, out_pd, out_cs, out_a = _blocks(n, (6, 3, 2, 3))
     n_x = 9 if cfg[_k.C_SCALE_P0] > 0.0 else 6
     out_P = np.empty((n if cov else 0, n_x, n_x))
     status = np.empty(n, dtype=np.int8)
     for s in range(0, n, CHUNK):
         e = min(n, s + CHUNK)
-        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_yaw[s:e], out_a[s:e],
+        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[s:e], out_pd[s:e], out_cs[s:e], out_a[s:e],
                    out_P[s:e] if cov else out_P, status[s:e])
         if progress is not None:
             progress(e, n)
     return Result(
-        yaw=out_yaw[:, 0], _yaw3=out_yaw, bias=out_x[:, 3:],
+        _cs=out_cs, bias=out_x[:, 3:],
         bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a, dcm=out_x[:, :3],
         status=status, dt=h, cov=out_P if cov else None, params=params,
         gyr_scale=_scale_of(st, cfg),
@@ -568,14 +577,14 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     # leans on (held too, the shared Husky bag's smoothed inclination went 0.44 -> 0.82 deg)
     _sm_backward(xm, Pm, Fr, xp, Pp, hf, 0.0, status, xs, pd, Ps)
     del xm, Pm, Fr, xp, Pp
-    yaw3 = np.empty((n, 3))
-    _sm_yaw_pass(xs, g, h, status, yaw3)
+    cs = np.empty((n, 2))
+    _sm_yaw_pass(xs, g, h, status, cs)
     if progress is not None:
         progress(n, n)
     acc_ng = a - params.g0 * xs[:, :3]
     acc_ng[status != _k.STATUS_OK] = np.nan
     return Result(
-        yaw=yaw3[:, 0], _yaw3=yaw3, bias=xs[:, 3:6],
+        _cs=cs, bias=xs[:, 3:6],
         bias_std=np.sqrt(np.maximum(pd[:, 3:6], 0.0)), acc_ng=acc_ng, dcm=xs[:, :3], status=status,
         dt=h, cov=Ps if cov else None, params=params,
         gyr_scale=xs[-1, 6:9].copy() if N == 9 else None,

@@ -107,7 +107,7 @@ def _inv3(s00, s01, s02, s11, s12, s22):
 
 @njit(**_STAGE)
 def set_dcm(st, c1, c2, c3):
-    """Set the DCM vector (unit) and the first row of R that goes with yaw = st[I_YAW]."""
+    """Set the DCM vector (unit) and the first row of R that goes with the yaw of CY, SY."""
     st[I_C] = c1
     st[I_C + 1] = c2
     st[I_C + 2] = c3
@@ -180,10 +180,10 @@ def init_state(st, c, b, p_dcm2, p_bias2):
 
 @njit(**_STAGE)
 def _state_finite(st):
-    """Are x, the covariance's diagonal, the yaw and the low-pass finite? (one sum: a NaN or
-    inf shows; one that starts off the diagonal reaches it, and c, within a step)"""
+    """Are x, the covariance's diagonal, the yaw's cosine and sine and the low-pass finite? (one
+    sum: a NaN or inf shows; one that starts off the diagonal reaches it, and c, within a step)"""
     n = 9 if st[I_NINE] != 0.0 else 6
-    acc = st[I_YAW] + st[I_M] + st[I_M + 1] + st[I_M + 2]
+    acc = st[I_CY] + st[I_SY] + st[I_M] + st[I_M + 1] + st[I_M + 2]
     for i in range(n):
         acc += st[I_C + i] + st[I_P + tri(i, i, n)]
     return math.isfinite(acc)
@@ -194,7 +194,9 @@ def _restart(st, cfg, ax, ay, az, acc_ok):
     """Start the filter again, as at its first sample, after a step that would have left the
     state non-finite: c from this accelerometer sample (else vertical), b = 0, P0, the yaw kept
     where it was (NaN-safe), counters kept."""
-    yaw = st[I_YAW] if math.isfinite(st[I_YAW]) else 0.0
+    yaw = math.atan2(st[I_SY], st[I_CY])
+    if not math.isfinite(yaw):
+        yaw = 0.0
     nstep = st[I_NSTEP]
     nskip = st[I_SKIP]
     p0c = st[I_P0C]
@@ -935,7 +937,9 @@ def _project(st, nine, updated, ax, ay, az, g0):
 @njit(**_STAGE)
 def _yaw(st, cfg, gx, gy, gz, h, nine):
     """Stage 12: relative yaw from the rate corrected with the a-posteriori bias (and scale):
-    published (two rows of R rebuilt from the previous yaw and c) or the turned first row."""
+    published (two rows of R rebuilt from the previous yaw and c) or the turned first row.
+    Keeps its cosine and sine (CY, SY); the yaw itself, atan2(SY, CY), is made where it is
+    read (:func:`stream_update`, the end of :func:`run_batch`, the batch results)."""
     v0 = gx - st[I_B]
     v1 = gy - st[I_B + 1]
     v2 = gz - st[I_B + 2]
@@ -963,7 +967,6 @@ def _yaw(st, cfg, gx, gy, gz, h, nine):
         R21 += h * (v2 * R22 - v1 * R23)
     else:
         R11, R21 = advance_row(st, st[I_A:I_A + 9], v0, v1, v2, h, cfg[C_EXACT] != 0.0)
-    st[I_YAW] = math.atan2(R21, R11)
     nr = math.sqrt(R11 * R11 + R21 * R21)
     if nr > 0.0:
         st[I_CY] = R11 / nr
@@ -1148,7 +1151,9 @@ def stream_update(buf, g, a, h):
         return -1
     if not (h >= H_MIN and h <= H_MAX):
         return -2
-    return step(buf[:ST_LEN], buf[ST_LEN:], g[0], g[1], g[2], a[0], a[1], a[2], h)
+    rc = step(buf[:ST_LEN], buf[ST_LEN:], g[0], g[1], g[2], a[0], a[1], a[2], h)
+    buf[I_YAW] = math.atan2(buf[I_SY], buf[I_CY])
+    return rc
 
 
 @njit(**_NB)
@@ -1164,14 +1169,14 @@ def cov_into(st, out):
 
 
 @njit(**_NB)
-def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_yaw, out_a, out_P, out_status):
+def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_cs, out_a, out_P, out_status):
     """Run :func:`step` over every row of ``gyr``/``acc`` and record the state after each.
 
-    ``out_x`` receives c and b, ``out_pd`` the three bias variances, ``out_yaw`` the yaw and
-    its cosine and sine (from which :func:`quats` makes the quaternions), ``out_a`` the
-    non-gravitational acceleration. ``out_P`` has either zero rows (covariance not wanted) or
-    one per sample. Roll, pitch and the quaternions are derived from these afterwards, when
-    asked for (not in this loop).
+    ``out_x`` receives c and b, ``out_pd`` the three bias variances, ``out_cs`` the yaw's cosine
+    and sine (from which the yaw is atan2(sine, cosine), and :func:`quats` makes the
+    quaternions), ``out_a`` the non-gravitational acceleration. ``out_P`` has either zero rows
+    (covariance not wanted) or one per sample. The yaw, roll, pitch and the quaternions are
+    derived from these afterwards, when asked for (not in this loop).
     """
     n = gyr.shape[0]
     want_P = out_P.shape[0] > 0
@@ -1186,16 +1191,16 @@ def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_yaw, out_a, out_P, out_s
         out_pd[k, 2] = st[I_P + bb[5]]
         for i in range(3):
             out_a[k, i] = st[I_ACC + i]
-        out_yaw[k, 0] = st[I_YAW]
-        out_yaw[k, 1] = st[I_CY]
-        out_yaw[k, 2] = st[I_SY]
+        out_cs[k, 0] = st[I_CY]
+        out_cs[k, 1] = st[I_SY]
         if want_P:
             cov_into(st, out_P[k])
+    st[I_YAW] = math.atan2(st[I_SY], st[I_CY])
 
 
 @njit(**_NB)
-def quats(dcm, yaw, out_q):
-    """Quaternions (:func:`quat_from_state`) of every row of ``dcm`` (c) and ``yaw`` (yaw, its
-    cosine, its sine; as :func:`run_batch` records them) into ``out_q``."""
+def quats(dcm, cs, out_q):
+    """Quaternions (:func:`quat_from_state`) of every row of ``dcm`` (c) and ``cs`` (the yaw's
+    cosine and sine, as :func:`run_batch` records them) into ``out_q``."""
     for k in range(dcm.shape[0]):
-        quat_from_state(dcm[k, 0], dcm[k, 1], dcm[k, 2], yaw[k, 1], yaw[k, 2], out_q[k])
+        quat_from_state(dcm[k, 0], dcm[k, 1], dcm[k, 2], cs[k, 0], cs[k, 1], out_q[k])

@@ -168,9 +168,9 @@ def _solve(A, B):
 
 
 @njit(**_NB)
-def yaw_pass(xs, gyr, dt, status, out_yaw):
-    """Integrate yaw from the smoothed states (row method, exact rotation): yaw, its cosine and
-    its sine into ``out_yaw`` (as :func:`dcmimu._kernels.dcm.run_batch` records them)."""
+def yaw_pass(xs, gyr, dt, status, out_cs):
+    """Integrate yaw from the smoothed states (row method, exact rotation): its cosine and sine
+    into ``out_cs`` (as :func:`dcmimu._kernels.dcm.run_batch` records them)."""
     n = xs.shape[0]
     st = np.zeros(_k.ST_LEN)
     st[_k.I_CY] = 1.0
@@ -200,6 +200,5 @@ def yaw_pass(xs, gyr, dt, status, out_yaw):
             if nr > 0.0:
                 st[_k.I_CY] = R11 / nr
                 st[_k.I_SY] = R21 / nr
-        out_yaw[k, 0] = math.atan2(st[_k.I_SY], st[_k.I_CY])
-        out_yaw[k, 1] = st[_k.I_CY]
-        out_yaw[k, 2] = st[_k.I_SY]
+        out_cs[k, 0] = st[_k.I_CY]
+        out_cs[k, 1] = st[_k.I_SY]
