@@ -168,6 +168,14 @@ def test_timing_problems_are_said_in_words():
     sat = s.gyr.copy()
     sat[:, 2] = np.clip(sat[:, 2] * 40.0, -np.radians(250.0), np.radians(250.0))
     assert "saturates" in said(gyr=sat)
+    # a long recording is checked on an evenly spread subsample: the same verdicts
+    long_t = np.arange(8 * len(s.t)) / 100.0
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        estimate(np.tile(sat, (8, 1)), np.tile(s.acc, (8, 1)), t=long_t)
+        estimate(np.tile(s.gyr, (8, 1)), np.tile(s.acc, (8, 1)), t=long_t)
+    said_long = [str(x.message) for x in w if issubclass(x.category, TimingWarning)]
+    assert len(said_long) == 1 and "saturates" in said_long[0]
     with pytest.raises(InputError, match="no gyroscope sample is finite"):
         estimate(np.full_like(s.gyr, np.nan), s.acc, t=s.t)
 

@@ -338,14 +338,14 @@ def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
     """Plain-language doubts about the units of the data (empty when they look right)."""
     msgs = []
     if gyr.shape[0] > 1024:  # an evenly spread subsample is plenty for a plausibility check
-        pick = np.linspace(0, gyr.shape[0] - 1, 1024).astype(np.intp)
-        gyr = gyr[pick]
-        acc = acc[pick]
+        step = gyr.shape[0] // 1024  # (a strided view: no copy)
+        gyr = gyr[::step]
+        acc = acc[::step]
     with np.errstate(over="ignore", invalid="ignore"):  # absurd values are the kernel's to reject
         wn = np.linalg.norm(gyr, axis=1)
         an = np.linalg.norm(acc, axis=1)
     wn = wn[np.isfinite(wn)]
-    if wn.size and np.percentile(wn, 99) > 35.0:
+    if wn.size and wn.max() > 35.0 and np.percentile(wn, 99) > 35.0:
         msgs.append(f"gyroscope magnitudes reach {np.percentile(wn, 99):.4g} rad/s (99th percentile), "
                     "which only makes sense in deg/s; convert to rad/s (CLI: --gyr-unit deg/s)")
     an = an[np.isfinite(an)]
@@ -382,6 +382,9 @@ def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
         if jit > 0.5:
             msgs.append(f"the sample period varies by {100 * jit:.0f} % (std/median): heavy timing jitter or "
                         "dropped samples; the filter uses each step's own period")
+    if gyr.shape[0] > 16384:  # a saturating axis sits at its top in >= 1 % of the samples: an
+        # evenly spread subsample of at least 8192 (a strided view) shows that as well (±0.1 %)
+        gyr = gyr[::gyr.shape[0] // 8192]
     with np.errstate(invalid="ignore"):
         # the largest reading per axis, column by column (numpy's reduction along axis 0 of an
         # (N, 3) array is ten times slower); fmax skips NaN, silently
