@@ -84,11 +84,11 @@ class Result:
         reference field (``dcmimu.heading.MAG_*``).
 
     ``yaw``, ``quat``, ``roll`` and ``pitch`` are derived from ``dcm`` and the yaw's cosine
-    and sine when first read (the filter's loop records only its state), then kept.
+    and sine when first read, ``bias_std`` from the recorded variances (the filter's loop
+    records only its state), then kept.
     """
 
     bias: np.ndarray
-    bias_std: np.ndarray
     acc_ng: np.ndarray
     dcm: np.ndarray
     status: np.ndarray
@@ -102,11 +102,23 @@ class Result:
     #: (N, 2) the yaw's cosine and sine as the filter recorded them (for ``yaw`` and ``quat``)
     _cs: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
     _yaw: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
+    #: (N, 3) the bias variances as the filter recorded them (for ``bias_std``)
+    _bias_var: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
+    _bias_std: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
     _quat: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
     _roll_pitch: Optional[np.ndarray] = dataclasses.field(default=None, repr=False)
 
     def __len__(self) -> int:
         return self.dcm.shape[0]
+
+    @property
+    def bias_std(self) -> np.ndarray:
+        """(N, 3) standard deviation of the bias estimate, rad/s; see the class docstring."""
+        s = self._bias_std
+        if s is None:
+            s = np.sqrt(np.maximum(self._bias_var, 0.0))
+            object.__setattr__(self, "_bias_std", s)
+        return s
 
     @property
     def yaw(self) -> np.ndarray:
@@ -516,7 +528,7 @@ def _forward(st, cfg, params, g, a, h, cov, progress, t) -> Result:
             progress(e, n)
     return Result(
         _cs=out_cs, bias=out_x[:, 3:],
-        bias_std=np.sqrt(np.maximum(out_pd, 0.0, out=out_pd), out=out_pd), acc_ng=out_a, dcm=out_x[:, :3],
+        _bias_var=out_pd, acc_ng=out_a, dcm=out_x[:, :3],
         status=status, dt=h, cov=out_P if cov else None, params=params,
         gyr_scale=_scale_of(st, cfg),
         state=_state_from_raw(st, cfg, float(np.asarray(t, dtype=np.float64)[-1]) if t is not None else None),
@@ -588,7 +600,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     acc_ng[status != _k.STATUS_OK] = np.nan
     return Result(
         _cs=cs, bias=xs[:, 3:6],
-        bias_std=np.sqrt(np.maximum(pd[:, 3:6], 0.0)), acc_ng=acc_ng, dcm=xs[:, :3], status=status,
+        _bias_var=pd[:, 3:6], acc_ng=acc_ng, dcm=xs[:, :3], status=status,
         dt=h, cov=Ps if cov else None, params=params,
         gyr_scale=xs[-1, 6:9].copy() if N == 9 else None,
     )
