@@ -33,7 +33,7 @@ def best(fn, repeat):
 
 
 def _read_all(res) -> None:
-    res.yaw, res.quat, res.roll, res.pitch
+    res.yaw, res.quat, res.roll, res.pitch, res.bias_std
 
 
 def load():
@@ -96,9 +96,9 @@ def main() -> None:
                           ("dcmimu.estimate, Params.paper()", dcmimu.Params.paper())):
         t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, params=params), args.repeat)
         rows.append((label, t / n * 1e6))
-        # yaw, quat, roll and pitch are made when first read: the same with all four read
+        # yaw, quat, roll, pitch and bias_std are made when first read: the same with all read
         t = best(lambda: _read_all(dcmimu.estimate(gyr, acc, rate=rate, params=params)), args.repeat)
-        rows.append(("  the same, then .yaw, .quat, .roll, .pitch read", t / n * 1e6))
+        rows.append(("  the same, every derived output read", t / n * 1e6))
     # the compiled loop alone, outputs allocated once (what estimate adds is input checks,
     # allocation of the result arrays and the unit plausibility check)
     from dcmimu._kernels import dcm as _k
