@@ -257,8 +257,8 @@ class MotionBias(_Group):
         (default True; no effect without the hold). The offset is then a bias the motion's
         tilt corrections supported. A vehicle's or a multirotor's accelerometer does not follow
         gravity, and what the bias learnt in its motion is mostly its sustained accelerations:
-        kept and re-applied at every start after a stop, it came back as a 0.5–1 °/s error on
-        the simulated vehicles (``benchmarks/platforms.py``, row "memory kept whole").
+        kept and re-applied at every start after a stop, it came back as 0.3–1.2 °/s of bias
+        error on the simulated vehicles (``benchmarks/platforms.py``, row "memory kept whole").
     """
 
     std: float = math.radians(0.3)
@@ -443,8 +443,9 @@ class SlowInnovation(_Group):
         the updates in motion; that holds for zero-mean acceleration (a hand's translation,
         √v ≈ 0.4° on BROAD's fast translation), not for a sustained one (a vehicle's turns
         and braking, a multirotor's tilting: √v of 3–5°), whose innovation stays the same for
-        seconds, just as a bias's would. Without it the simulated vehicles learnt 0.6–1.4 °/s
-        of bias after their stops (row "hold fades at every sustained acceleration").
+        seconds, just as a bias's would. Without it the simulated vehicles learnt 0.4–0.9 °/s
+        of bias after their stops (``benchmarks/platforms.py``, row "hold fades at every
+        sustained accel.").
     """
 
     r_s: float = 3.0
