@@ -111,42 +111,42 @@ class Result:
     def __len__(self) -> int:
         return self.dcm.shape[0]
 
+    def _kept(self, name: str, make: Callable[[], np.ndarray]) -> np.ndarray:
+        """The derived array in the private field ``name``, made by ``make`` when first asked for."""
+        v = getattr(self, name)
+        if v is None:
+            v = make()
+            object.__setattr__(self, name, v)
+        return v
+
     @property
     def bias_std(self) -> np.ndarray:
         """(N, 3) standard deviation of the bias estimate, rad/s; see the class docstring."""
-        s = self._bias_std
-        if s is None:
-            s = np.sqrt(np.maximum(self._bias_var, 0.0))
-            object.__setattr__(self, "_bias_std", s)
-        return s
+        return self._kept("_bias_std", lambda: np.sqrt(np.maximum(self._bias_var, 0.0)))
 
     @property
     def yaw(self) -> np.ndarray:
         """(N,) yaw, rad; see the class docstring."""
-        y = self._yaw
-        if y is None:
-            y = np.arctan2(self._cs[:, 1], self._cs[:, 0])
-            object.__setattr__(self, "_yaw", y)
-        return y
+        return self._kept("_yaw", lambda: np.arctan2(self._cs[:, 1], self._cs[:, 0]))
 
     @property
     def quat(self) -> np.ndarray:
         """(N, 4) orientation quaternion (w, x, y, z); see the class docstring."""
-        q = self._quat
-        if q is None:
-            q = np.empty((self.dcm.shape[0], 4))
-            _quats(np.ascontiguousarray(self.dcm), self._cs, q)
-            object.__setattr__(self, "_quat", q)
+        return self._kept("_quat", self._make_quat)
+
+    def _make_quat(self) -> np.ndarray:
+        q = np.empty((self.dcm.shape[0], 4))
+        _quats(np.ascontiguousarray(self.dcm), self._cs, q)
         return q
 
     def _rp(self) -> np.ndarray:
-        rp = self._roll_pitch
-        if rp is None:
-            c = self.dcm
-            rp = np.empty((c.shape[0], 2))
-            np.arctan2(c[:, 1], c[:, 2], out=rp[:, 0])
-            np.arcsin(np.clip(-c[:, 0], -1.0, 1.0), out=rp[:, 1])
-            object.__setattr__(self, "_roll_pitch", rp)
+        return self._kept("_roll_pitch", self._make_rp)
+
+    def _make_rp(self) -> np.ndarray:
+        c = self.dcm
+        rp = np.empty((c.shape[0], 2))
+        np.arctan2(c[:, 1], c[:, 2], out=rp[:, 0])
+        np.arcsin(np.clip(-c[:, 0], -1.0, 1.0), out=rp[:, 1])
         return rp
 
     @property
@@ -618,9 +618,14 @@ class FilterState:
     heading: Optional[np.ndarray] = None  #: the heading filter's kernel state, with a magnetometer
 
 
+def _yaw_of(st: np.ndarray) -> float:
+    """The relative yaw of a kernel state, rad (the state keeps its cosine and sine)."""
+    return math.atan2(st[_k.I_SY], st[_k.I_CY])
+
+
 def _state_from_raw(st: np.ndarray, cfg: np.ndarray, t_last: Optional[float] = None) -> FilterState:
     P = _full_cov(st, cfg)
-    return FilterState(x=st[_k.I_C:_k.I_C + P.shape[0]].copy(), P=P, yaw=float(st[_k.I_YAW]), raw=st.copy(),
+    return FilterState(x=st[_k.I_C:_k.I_C + P.shape[0]].copy(), P=P, yaw=_yaw_of(st), raw=st.copy(),
                        t_last=t_last)
 
 
@@ -848,7 +853,7 @@ class DCMIMU:
     @property
     def yaw(self) -> float:
         """Yaw, rad: relative, or absolute (0 = x east) once a magnetometer sample was given."""
-        y = float(self._st[_k.I_YAW])
+        y = _yaw_of(self._st)
         if self._hs[_hk.J_INIT] == 0.0:
             return y
         return math.remainder(y + self._hs[_hk.J_X + _hk.XD] - self._heading.declination, 2 * math.pi)

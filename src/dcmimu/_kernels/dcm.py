@@ -207,7 +207,6 @@ def _restart(st, cfg, ax, ay, az, acc_ok):
     if cfg[C_SCALE_P0] > 0.0:
         init_cov9(st, cfg[C_SCALE_P0])
     st[I_INIT] = 1.0
-    st[I_YAW] = yaw
     st[I_CY] = math.cos(yaw)
     st[I_SY] = math.sin(yaw)
     st[I_NSTEP] = nstep
@@ -938,8 +937,8 @@ def _project(st, nine, updated, ax, ay, az, g0):
 def _yaw(st, cfg, gx, gy, gz, h, nine):
     """Stage 12: relative yaw from the rate corrected with the a-posteriori bias (and scale):
     published (two rows of R rebuilt from the previous yaw and c) or the turned first row.
-    Keeps its cosine and sine (CY, SY); the yaw itself, atan2(SY, CY), is made where it is
-    read (:func:`stream_update`, the end of :func:`run_batch`, the batch results)."""
+    The state keeps its cosine and sine (CY, SY) only; the yaw, atan2(SY, CY), is made where
+    it is read."""
     v0 = gx - st[I_B]
     v1 = gy - st[I_B + 1]
     v2 = gz - st[I_B + 2]
@@ -1151,9 +1150,7 @@ def stream_update(buf, g, a, h):
         return -1
     if not (h >= H_MIN and h <= H_MAX):
         return -2
-    rc = step(buf[:ST_LEN], buf[ST_LEN:], g[0], g[1], g[2], a[0], a[1], a[2], h)
-    buf[I_YAW] = math.atan2(buf[I_SY], buf[I_CY])
-    return rc
+    return step(buf[:ST_LEN], buf[ST_LEN:], g[0], g[1], g[2], a[0], a[1], a[2], h)
 
 
 @njit(**_NB)
@@ -1195,7 +1192,6 @@ def run_batch(st, cfg, gyr, acc, dt, out_x, out_pd, out_cs, out_a, out_P, out_st
         out_cs[k, 1] = st[I_SY]
         if want_P:
             cov_into(st, out_P[k])
-    st[I_YAW] = math.atan2(st[I_SY], st[I_CY])
 
 
 @njit(**_NB)

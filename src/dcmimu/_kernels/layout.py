@@ -27,8 +27,6 @@ STATE = (
               "once NINE is 1)"),
     ("NINE", 1, "1 once P holds the 9-state covariance (built from the 6-state one at the first step)"),
     # relative yaw
-    ("YAW", 1, "relative yaw, rad: atan2(SY, CY), brought up to date after each streaming step and at the "
-               "end of a batch (the loop itself keeps CY and SY only)"),
     ("CY", 1, "cos(yaw)"),
     ("SY", 1, "sin(yaw)"),
     ("ROW", 3, "first row of the rotation matrix, sensor frame (yaw method \"row\")"),
