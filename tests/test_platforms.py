@@ -484,8 +484,8 @@ def test_a_sustained_acceleration_keeps_the_hold_from_fading_after_a_stop(rate):
     """Industrial part (offsets within 0.2 deg/s), a vehicle that stops now and then: each stop
     measures the bias well, and the hold's fade would then let the turns and braking that
     follow teach it a bias. The slow innovation keeps the hold on: bias error after 10 s under
-    0.5 deg/s (measured 0.40, 0.37); with slow_innovation.hold_std = 0 (the mechanism removed)
-    0.78-0.87."""
+    0.5 deg/s (measured 0.33, 0.26); with slow_innovation.hold_std = 0 (the mechanism removed)
+    0.77-0.85."""
     on = _vehicle_score(Params(), rate)
     off = _vehicle_score(Params().with_values({"slow_innovation.hold_std": 0.0}), rate)
     assert on.bias_error < 0.5
@@ -495,11 +495,13 @@ def test_a_sustained_acceleration_keeps_the_hold_from_fading_after_a_stop(rate):
 def test_the_motion_bias_memory_keeps_only_what_the_accelerometer_supported():
     """The same vehicle: the offset its motion taught the bias is mostly its accelerations (the
     accelerometer does not follow gravity, the hold is shut), and kept whole it comes back at
-    every start after a stop: bias error 0.71 deg/s against 0.40 with memory_follow."""
+    every start after a stop: bias error 0.40 deg/s against 0.33 with memory_follow (0.71
+    against 0.40 before the horizontal share faded after a rest, which keeps most of that
+    offset from being learnt in the first place)."""
     on = _vehicle_score(Params())
     off = _vehicle_score(Params().with_values({"motion_bias.memory_follow": False}))
-    assert on.bias_error < 0.5
-    assert off.bias_error > 0.6
+    assert on.bias_error < 0.35
+    assert off.bias_error > 0.38
 
 
 def test_the_new_hold_and_memory_options_leave_a_handheld_alone():
@@ -513,3 +515,24 @@ def test_the_new_hold_and_memory_options_leave_a_handheld_alone():
         assert np.degrees(np.abs(base.bias - other.bias).max()) < 1e-3
         cosang = np.clip(np.sum(base.dcm * other.dcm, axis=1), -1.0, 1.0)
         assert np.degrees(np.arccos(cosang).max()) < 1e-3
+
+
+def test_after_a_rest_the_horizontal_leak_closes():
+    """The same vehicle at 100 Hz: once a stop has measured the bias, the fifth of the
+    horizontal correction that the hold lets through (there to learn a bias nothing else
+    measures) is its turns' and braking's acceleration. With the share faded as the hold is
+    (bias_hold.horizontal_fade) the bias error after 10 s is 0.26 deg/s; with it off (the
+    mechanism removed) 0.37."""
+    on = _vehicle_score(Params(), 100.0)
+    off = _vehicle_score(Params().with_values({"bias_hold.horizontal_fade": False}), 100.0)
+    assert on.bias_error < 0.3
+    assert off.bias_error > 0.34
+
+
+def test_without_a_rest_the_horizontal_share_stays():
+    """Before any rest nothing has measured the horizontal bias, and the leak is how it is
+    learnt: on a platform that never rests the option changes nothing, to the last bit."""
+    sim = platform_recording("vehicle", 50.0, "consumer", seed=0, duration_s=60.0)
+    a = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
+    b = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.with_values({"bias_hold.horizontal_fade": False}))
+    assert np.array_equal(a.quat, b.quat) and np.array_equal(a.bias, b.bias)

@@ -341,6 +341,14 @@ class BiasHold(_Group):
         speed: over five times the averaging a vehicle's or a multirotor's accelerations
         average out, a bias does not (0.9, a tenth, before the slow-innovation variance kept
         a multirotor's thrust out of the tilt; 1 = the whole correction held alike).
+    horizontal_fade : bool
+        Once a rest has measured the bias, the share 1 − ``horizontal`` let through across c
+        fades as the hold does, by vb/(vb + bias_std²) (default True; about 0.08 just after a
+        rest). The leak is there to learn a horizontal bias nothing else measures; after a
+        rest has measured it, what a vehicle's turns and braking leak through is acceleration.
+        Simulated vehicles: worst bias error 0.40 → 0.34 °/s (seed 0), 0.57 → 0.41
+        (held-out seeds); multirotors' inclination 3–5 % higher (0.4 × VQF's); handhelds and
+        BROAD unchanged. Without a rest (and with it False) the share stays ``horizontal``.
     open_above : float
         The follow weight w from which the hold is open (default 0.7); it is full at
         open_above − 0.4 and ramps in between. w is an estimate over finite windows: a sensor
@@ -361,11 +369,13 @@ class BiasHold(_Group):
     follow_s: float = 10.0
     horizontal: float = 0.8
     open_above: float = 0.7
+    horizontal_fade: bool = True
 
     SWITCH: ClassVar[str] = "fraction"
     OFF: ClassVar[dict] = dict(fraction=0.0)
     POSITIVE: ClassVar[tuple] = ("fraction", "follow_s")
     NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std", "horizontal", "open_above")
+    BOOLS: ClassVar[tuple] = ("horizontal_fade",)
     RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0), "horizontal": (0.0, 1.0), "open_above": (0.0, 1.4)}
 
 

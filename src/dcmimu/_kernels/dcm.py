@@ -791,6 +791,19 @@ def _hold_fraction(st, cfg, nine):
 
 
 @njit(**_STAGE)
+def _horizontal_share(st, cfg, nine):
+    """The part of the hold applied across c: HOLD_HORIZONTAL; with HOLD_HZ_FADE, once a rest
+    has measured the bias, 1 - (1 - HOLD_HORIZONTAL) vb / (vb + HOLD_BIAS_STD^2), vb the mean
+    bias variance (the share let through fades as far as the rest made the bias known)."""
+    hz = cfg[C_HOLD_HORIZONTAL]
+    sr = cfg[C_HOLD_BIAS_STD]
+    if cfg[C_HOLD_HZ_FADE] != 0.0 and sr > 0.0 and st[I_RESTSEEN] != 0.0 and hz < 1.0:
+        vb = _bias_var(st, nine)
+        hz = 1.0 - (1.0 - hz) * vb / (vb + sr * sr)
+    return hz
+
+
+@njit(**_STAGE)
 def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
     """Stage 8: z/g0 = c + v with H = [I 0] (raw sample or uncoupled low-pass), or H = [I G]
     (G = -S/g0) through the coupled low-pass; the 9-state filter always takes H = [I G Gk].
@@ -831,7 +844,7 @@ def _acc_update(st, cfg, r, nine, through_lowpass, in_motion):
         _update_direct(st, cfg, P, K, r, y0, y1, y2)
         return
     if hold > 0.0:
-        _hold_bias(st, nine, hold, cfg[C_HOLD_HORIZONTAL], K, M, y0, y1, y2)
+        _hold_bias(st, nine, hold, _horizontal_share(st, cfg, nine), K, M, y0, y1, y2)
         st[I_HOLDF] = hold
 
 

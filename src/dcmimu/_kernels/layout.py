@@ -155,6 +155,8 @@ CONFIG = (
                                                   "open_above - 0.4; 0 = the hold is 1 - w throughout"),
     ("HOLD_HORIZONTAL", "bias_hold.horizontal", VALUE, "the part of the hold applied to the bias components across c "
                                                       "(horizontal); 1 = as along c"),
+    ("HOLD_HZ_FADE", "bias_hold.horizontal_fade", FLAG, "1 = once a rest has measured the bias, the share across c "
+                                                      "that the hold lets through fades as the hold does"),
     ("SUSTAINED_R_S", "sustained.r_s", VALUE, "accelerometer variance per (m/s^2)^2 of sustained horizontal "
                                                 "acceleration, s; 0 = off"),
     ("SUSTAINED_TOL", "sustained.tol", VALUE, "specific-force excess the sensor's own errors explain, m/s^2"),
