@@ -21,17 +21,10 @@ import sys
 import numpy as np
 
 from dcmimu import Params
-from dcmimu.experiments.benchmark import Trial, dcmimu_estimator, load_trials, run_benchmark
+from dcmimu.experiments.benchmark import dcmimu_estimator, load_trials, run_benchmark
 from dcmimu.experiments.metrics import rmse
 from dcmimu.filter import estimate
 from dcmimu.simulate import CALIBRATED, acceleration_test, measure, rotation_test
-
-
-def decimate(t: Trial, k: int) -> Trial:
-    """Every k-th sample, the gyroscope averaged over the k samples it stands for."""
-    n = (len(t.gyr) // k) * k
-    g = t.gyr[:n].reshape(-1, k, 3).mean(1)
-    return Trial(t.name, t.rate / k, g, t.acc[:n:k], t.ref[:n:k], t.movement[:n:k])
 
 
 def main() -> None:
@@ -99,7 +92,7 @@ def main() -> None:
             for f in (rotation_test, acceleration_test)]
     print(f"{'variant':<46}{'incl mean':>10}{'worst':>7}{'heading':>9}{'+4/s moving':>12}{'sim rot':>9}{'sim acc':>9}")
     for name, p, k in rows:
-        tr = [decimate(t, k) for t in trials] if k > 1 else trials
+        tr = [t.decimated(k) for t in trials]
         est = {"x": dcmimu_estimator(p)}
         a = run_benchmark(tr, est)
         b = run_benchmark(tr, est, bias_deg_s=4.0, from_motion=True)

@@ -43,6 +43,30 @@ def test_load_and_benchmark(trial_dir):
     assert "dcmimu-paper" in table and "mean" in table.splitlines()[-1]
 
 
+def test_decimated_trial_is_the_same_motion_at_a_lower_rate(trial_dir):
+    t = bm.load_trials(trial_dir)[0]
+    d = t.decimated(3)
+    n = (len(t.gyr) // 3) * 3
+    assert d.rate == t.rate / 3 and len(d.gyr) == len(d.acc) == len(d.ref) == len(d.movement) == n // 3
+    # the gyroscope over each new period is the mean of the three it stands for (the rotation
+    # integrates to the same); the rest is taken at the last sample of the three
+    np.testing.assert_allclose(d.gyr.sum(0) * 3, t.gyr[:n].sum(0), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(d.gyr[5], t.gyr[15:18].mean(0))
+    assert np.array_equal(d.acc[5], t.acc[17]) and np.array_equal(d.ref[5], t.ref[17])
+    assert t.decimated(1) is t
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(InputError, match="decimation"):
+            t.decimated(bad)
+    # the filter keeps its accuracy at the lower rate (errors in degrees, the same motion)
+    full = bm.run_benchmark([t], bm.estimators(["dcmimu"])).mean("dcmimu")
+    low = bm.run_benchmark([d], bm.estimators(["dcmimu"])).mean("dcmimu")
+    assert low < full + 0.05  # misaligned by one period (20 ms at 120 deg/s) it would be degrees off
+    r = CliRunner().invoke(main, ["benchmark", "broad", str(trial_dir), "--estimators", "dcmimu", "--decimate", "3"])
+    assert r.exit_code == 0 and "00_mixed" in r.output, r.output
+    r = CliRunner().invoke(main, ["benchmark", "broad", str(trial_dir), "--decimate", "0"])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+
+
 def test_unknown_estimator_and_empty_dir(tmp_path):
     with pytest.raises(InputError, match="unknown estimator"):
         bm.estimators(["kalman9000"])

@@ -377,6 +377,7 @@ Examples:
   dcmimu benchmark broad ../shared/data/broad
   dcmimu benchmark broad DIR --estimators dcmimu,vqf,vqf-offline --bias 4 --from-motion
   dcmimu benchmark broad DIR --9d          # with the magnetometer: absolute heading
+  dcmimu benchmark broad DIR --decimate 3  # the same trials at a third of the rate
 \b
 Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-paper, dcmimu-cpp, madgwick, mahony,
 and, when installed (pip install 'dcmimu[compare]'), vqf, vqf-clip10, vqf-offline,
@@ -399,9 +400,12 @@ total, RMSE in degrees.
 @click.option("--trials", help="Comma-separated trial name prefixes (default: every .hdf5 file in DIRECTORY).")
 @click.option("--shift-ms", type=float, default=0.0, show_default=True,
               help="Compare every estimate predicted this far ahead with the gyroscope (IMU/reference time offset; BROAD's IMU lags its reference by ~2.4, see benchmarks/timing.py).")
+@click.option("--decimate", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Keep every Nth sample (the gyroscope averaged over the N it stands for): the same motion at "
+              "1/N of the rate.")
 @click.option("--out", "out", type=click.Path(file_okay=False), help="Write benchmark.csv, benchmark.json and "
               "benchmark.png here.")
-def broad(directory, estimators, bias, from_motion, trials, shift_ms, out, nine_d) -> None:
+def broad(directory, estimators, bias, from_motion, trials, shift_ms, decimate, out, nine_d) -> None:
     """Errors of each estimator on the BROAD trials (HDF5) in DIRECTORY."""
     from dcmimu.experiments import benchmark as bm
 
@@ -414,6 +418,7 @@ def broad(directory, estimators, bias, from_motion, trials, shift_ms, out, nine_
         if missing:
             click.echo(f"note: not installed, left out: {', '.join(missing)} (pip install 'dcmimu[compare]')", err=True)
         tr = bm.load_trials(directory, [t.strip() for t in trials.split(",")] if trials else None)
+        tr = [t.decimated(decimate) for t in tr]
         from tqdm import tqdm
 
         with tqdm(total=len(tr) * len(ests), desc="benchmark", unit="run", file=sys.stderr) as bar:

@@ -39,6 +39,23 @@ class Trial:
     movement: np.ndarray
     mag: Optional[np.ndarray] = None
 
+    def decimated(self, k: int) -> "Trial":
+        """The same motion at 1/k of the rate: the last of every k samples, with the gyroscope
+        averaged over the k it stands for (the interval since the sample before, over which
+        the filter integrates it; the rotation stays), the accelerometer, magnetometer,
+        reference and movement mask taken at that last sample."""
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+            raise InputError(f"decimation factor must be a whole number >= 1, got {k!r}")
+        if k == 1:
+            return self
+        n = (len(self.gyr) // k) * k
+        if n < 2 * k:
+            raise InputError(f"{self.name}: {len(self.gyr)} samples are too few to keep every {k}th")
+        g = np.ascontiguousarray(self.gyr[:n].reshape(-1, k, 3).mean(1))
+        last = slice(k - 1, n, k)
+        return Trial(self.name, self.rate / k, g, np.ascontiguousarray(self.acc[last]), self.ref[last],
+                     self.movement[last], None if self.mag is None else np.ascontiguousarray(self.mag[last]))
+
     def prepared(self, bias_deg_s: float = 0.0, from_motion: bool = False) -> "Trial":
         """The trial with a constant gyro bias added to every axis and/or cut to start moving."""
         s = int(np.argmax(self.movement)) if from_motion else 0
