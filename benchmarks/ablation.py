@@ -49,7 +49,7 @@ def main() -> None:
         ("  hold without the bias-std fade", D.with_values({"bias_hold.bias_std": 0.0}), 1),
         ("  hold fades at every sustained accel. (hold_std 0)", D.with_values({"slow_innovation.hold_std": 0.0}), 1),
         ("  horizontal bias held in full", D.with_values({"bias_hold.horizontal": 1.0}), 1),
-        ("  horizontal share kept after a rest (fade off)",
+        ("  horizontal share kept after a rest",
          D.with_values({"bias_hold.horizontal_fade": False}), 1),
         ("  horizontal bias held at 0.9 (before)", D.with_values({"bias_hold.horizontal": 0.9}), 1),
         ("  hold 1 - w throughout (open_above = 0, before)", D.with_values({"bias_hold.open_above": 0.0}), 1),

@@ -43,7 +43,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
         ("  sustained: tolerance 0.1 m/s2", D.replace(sustained=D.sustained.replace(tol=0.1))),
         ("  horizontal bias held in full", D.with_values({"bias_hold.horizontal": 1.0})),
-        ("  horizontal share not faded after a rest", D.with_values({"bias_hold.horizontal_fade": False})),
+        ("  horizontal share kept after a rest", D.with_values({"bias_hold.horizontal_fade": False})),
         ("  horizontal bias held at 0.9 (before)", D.with_values({"bias_hold.horizontal": 0.9})),
         ("  horizontal bias held at 0.7", D.with_values({"bias_hold.horizontal": 0.7})),
         ("  hold 1 - w throughout (open_above=0)", D.with_values({"bias_hold.open_above": 0.0})),

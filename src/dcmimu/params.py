@@ -347,8 +347,9 @@ class BiasHold(_Group):
         rest). The leak is there to learn a horizontal bias nothing else measures; after a
         rest has measured it, what a vehicle's turns and braking leak through is acceleration.
         Simulated vehicles: worst bias error 0.40 → 0.34 °/s (seed 0), 0.57 → 0.41
-        (held-out seeds); multirotors' inclination 3–5 % higher (0.4 × VQF's); handhelds and
-        BROAD unchanged. Without a rest (and with it False) the share stays ``horizontal``.
+        (held-out seeds); multirotors' inclination 3–7 % higher (0.4 × VQF's); handhelds and
+        BROAD unchanged (ablation row "horizontal share kept after a rest"). Without a rest
+        (and with it False) the share stays ``horizontal``.
     open_above : float
         The follow weight w from which the hold is open (default 0.7); it is full at
         open_above − 0.4 and ramps in between. w is an estimate over finite windows: a sensor
