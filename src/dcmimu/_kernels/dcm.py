@@ -996,15 +996,12 @@ def _skip(st, h):
 
 @njit(**_NB)
 def step(st, cfg, gx, gy, gz, ax, ay, az, h):
-    """Advance the filter by one sample.
-
-    ``g*`` gyroscope (rad/s), ``a*`` accelerometer (m/s^2), ``h`` sample period (s).
-    Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer not finite, or beyond ACC_LIMIT),
-    STATUS_SKIPPED (gyroscope not finite or beyond GYR_LIMIT: nothing changes, h is carried
-    over) or STATUS_RESTARTED (the step would have left the state non-finite: the filter
-    starts again from this sample). With every option of ``cfg`` off this is the published
-    filter.
-    """
+    """Advance the filter by one sample: ``g*`` gyroscope (rad/s), ``a*`` accelerometer
+    (m/s^2), ``h`` sample period (s). Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer
+    not finite, or beyond ACC_LIMIT), STATUS_SKIPPED (gyroscope not finite or beyond
+    GYR_LIMIT: nothing changes, h is carried over) or STATUS_RESTARTED (the step would have
+    left the state non-finite: the filter starts again from this sample). With every option
+    of ``cfg`` off this is the published filter."""
     st[I_NSTEP] += 1.0
     st[I_HOLDF] = 0.0
     if not (abs(gx) < GYR_LIMIT and abs(gy) < GYR_LIMIT and abs(gz) < GYR_LIMIT):  # also NaN
