@@ -75,6 +75,8 @@ def main() -> None:
         ("  + paper's adaptive R term (r_a2 = 100 h)", D.replace(r_a2=100.0 * h), 1),
         ("  weaker zero-rate update (rest_bias_r2 9e-4)", D.with_values({"rest.bias_r2": 9e-4}), 1),
         ("  rest without the accelerometer drift check", D.with_values({"rest.acc_drift": 0.0}), 1),
+        ("  drift test without its noise (drift_noise 0)", D.with_values({"rest.drift_noise": 0.0}), 1),
+        ("  the same at 1/3 of the rate", D.with_values({"rest.drift_noise": 0.0}), 3),
         ("  no accelerometer update at rest", D.with_values({"rest.acc_r2": 0.0}), 1),
         ("  rest as before (acc 0.2, no vibration drift)",
          D.with_values({"rest.acc_thresh": 0.2, "rest.drift_per_vibration": 0.0}), 1),

@@ -527,8 +527,11 @@ def test_motion_bias_memory_starts_the_next_motion_from_the_learnt_offset():
     # (the offset about the axis that is vertical at rest is learnt least: it moves tilt least)
     assert np.linalg.norm(err_on) < 0.5 * np.linalg.norm(err_off), np.degrees([err_on, err_off])
     # (x and y: about the vertical the break measures the bias for its last 0.6 s only, past
-    # rest.vertical_s, so part of the offset learnt in motion is still there without memory)
-    assert np.all(err_off[:2] > 0.6 * np.abs(offset[:2])), np.degrees(err_off)
+    # rest.vertical_s, so part of the offset learnt in motion is still there without memory;
+    # across it the break takes back 55-60 % of the offset: 0.6 before rest.drift_noise, when
+    # the drift test's own noise broke the break in two and the motion-bias variance added at
+    # that break made the rest after it learn faster)
+    assert np.all(err_off[:2] > 0.5 * np.abs(offset[:2])), np.degrees(err_off)
     # the first motion is the same with and without memory (nothing learnt yet)
     np.testing.assert_allclose(on.bias[:second - 1], off.bias[:second - 1], atol=1e-12)
     # and the tilt over the first 10 s of the second motion is better for it

@@ -536,3 +536,34 @@ def test_without_a_rest_the_horizontal_share_stays():
     a = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST)
     b = estimate(sim.gyr, sim.acc, t=sim.t, params=NO_REST.with_values({"bias_hold.horizontal_fade": False}))
     assert np.array_equal(a.quat, b.quat) and np.array_equal(a.bias, b.bias)
+
+
+def _rest_breaks(params, rate, seconds=60.0, noise=0.055, seed=3):
+    """A sensor lying still (gyroscope bias and white noise, accelerometer white noise of
+    ``noise`` m/s² per axis: BROAD's quiet IMU), streamed: how often a detected rest ends."""
+    from dcmimu import DCMIMU
+    from dcmimu._kernels import dcm as K
+
+    rng = np.random.default_rng(seed)
+    n = int(seconds * rate)
+    gyr = np.radians([0.3, -0.2, 0.25]) + rng.normal(0.0, np.radians(0.1), (n, 3))
+    acc = np.array([0.3, -0.2, 9.8]) + rng.normal(0.0, noise, (n, 3))
+    f = DCMIMU(params)
+    breaks, was = 0, False
+    for g, a in zip(gyr, acc):
+        f.update(g, a, 1.0 / rate)
+        now = f.get_state().raw[K.I_REST] == 1.0
+        breaks += was and not now
+        was = now
+    return breaks
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0])
+def test_the_drift_test_allows_for_its_own_noise(rate):
+    """A still sensor stays at rest: the accelerometer low-pass's own noise grows as the rate
+    falls (its variance is 2k/(2 - k) of the sample's, k the gain per sample), and with the fixed
+    0.02 m/s² alone (rest.drift_noise 0, the mechanism removed) it breaks a minute of stillness
+    into pieces at these rates: 12 breaks at 50 and at 100 Hz, against 0 and 1 (BROAD's
+    heading at 95 Hz: 2.47 deg against 1.88)."""
+    assert _rest_breaks(Params(), rate) <= 1
+    assert _rest_breaks(Params().with_values({"rest.drift_noise": 0.0}), rate) >= 8

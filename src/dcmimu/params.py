@@ -191,6 +191,14 @@ class Rest(_Group):
         vibration aliases to a few hertz, which the 0.5 s low-pass lets through: a vehicle
         standing with 0.5 m/s² of vibration moves it by about 0.1 m/s², and would never be at
         rest with 0.02.
+    drift_noise : float
+        The low-pass's own noise allowed in that test, in standard deviations (default 2; 0 =
+        none): the tolerance is at least √(acc_drift² + drift_noise²·σ²), σ² = 2·k/(2 − k)·d²
+        the variance of the difference of two low-pass values (k its gain per sample, d² the
+        accelerometer's mean squared deviation, up to ``quiet_acc``²). That noise grows as the
+        rate falls: at 286 Hz it is 0.008 m/s² on BROAD, at 95 Hz 0.014, and 0.02 alone broke
+        BROAD's long still periods into pieces at 143 Hz and below (heading 2.47° → 1.88° at
+        95 Hz, 1.83° → 1.82° at 286 Hz; the simulated acceleration test 0.21° → 0.22°).
     acc_r2 : float
         Accelerometer variance at rest, (m/s²)²·s with ``rate_independent`` (default 0.01): at
         rest the accelerometer sees gravity alone, so the raw sample is the measurement, trusted
@@ -222,6 +230,7 @@ class Rest(_Group):
     gate_bias_max: float = math.radians(6.0)
     acc_drift: float = 0.02
     drift_per_vibration: float = 0.6
+    drift_noise: float = 2.0
     acc_r2: float = 0.01
     quiet_acc: float = 0.2
     vertical_s: float = 8.0
@@ -230,7 +239,7 @@ class Rest(_Group):
     OFF: ClassVar[dict] = dict(gyr_thresh=0.0)
     POSITIVE: ClassVar[tuple] = ("gyr_thresh", "bias_r2", "lowpass_s")
     NON_NEGATIVE: ClassVar[tuple] = ("acc_thresh", "min_s", "gate", "rate_tol", "gate_bias_max", "acc_drift",
-                                     "drift_per_vibration", "acc_r2", "quiet_acc", "vertical_s")
+                                     "drift_per_vibration", "drift_noise", "acc_r2", "quiet_acc", "vertical_s")
 
 
 @dataclass(frozen=True)

@@ -410,9 +410,18 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
 def _drift_tol(st, cfg):
     """How far the accelerometer's low-pass may move over a still period, m/s^2: REST_ACC_DRIFT
     plus REST_DRIFT_VIB times the RMS vibration beyond a quiet accelerometer (sqrt(DEV[1] -
-    REST_QUIET^2)), which aliases into the low-pass; a quiet accelerometer's REST_ACC_DRIFT alone."""
+    REST_QUIET^2)), which aliases into the low-pass; and at least sqrt(REST_ACC_DRIFT^2 + z^2
+    sigma^2), z = REST_DRIFT_NOISE, sigma^2 = 2 k/(2 - k) min(DEV[1], REST_QUIET^2) the variance
+    of the difference of two values of the low-pass (gain k) of white noise of that deviation."""
+    drift = cfg[C_REST_ACC_DRIFT]
     vib2 = st[I_DEV + 1] - cfg[C_REST_QUIET] * cfg[C_REST_QUIET]
-    return cfg[C_REST_ACC_DRIFT] + cfg[C_REST_DRIFT_VIB] * math.sqrt(vib2) if vib2 > 0.0 else cfg[C_REST_ACC_DRIFT]
+    tol = drift + cfg[C_REST_DRIFT_VIB] * math.sqrt(vib2) if vib2 > 0.0 else drift
+    z = cfg[C_REST_DRIFT_NOISE]
+    if z > 0.0:
+        k = st[I_KREST]
+        q2 = min(st[I_DEV + 1], cfg[C_REST_QUIET] * cfg[C_REST_QUIET])
+        tol = max(tol, math.sqrt(drift * drift + z * z * 2.0 * k / (2.0 - k) * q2))
+    return tol
 
 
 @njit(**_STAGE)

@@ -132,6 +132,8 @@ CONFIG = (
     ("REST_ACC_DRIFT", "rest.acc_drift", VALUE, "largest drift of ALP over a still period, m/s^2; 0 = off"),
     ("REST_DRIFT_VIB", "rest.drift_per_vibration", VALUE, "added to REST_ACC_DRIFT per m/s^2 of the accelerometer's RMS "
                                                      "deviation from its low-pass (vibration)"),
+    ("REST_DRIFT_NOISE", "rest.drift_noise", VALUE, "the low-pass's own noise allowed in the drift test, in standard "
+                                                    "deviations of the difference of two low-pass values; 0 = none"),
     ("REST_ACC_R2", "rest.acc_r2", VALUE, "accelerometer variance at rest (raw sample); 0 = as in motion"),
     ("REST_QUIET", "rest.quiet_acc", VALUE, "the raw sample is used at rest only while the accelerometer's deviation "
                                             "stays under this, m/s^2"),
