@@ -781,34 +781,41 @@ def _hold_shut(st, cfg):
 
 
 @njit(**_STAGE)
+def _rest_fade(st, cfg, nine):
+    """Once a rest has measured the bias, vb / (vb + HOLD_BIAS_STD^2) with vb the mean bias
+    variance: how far the bias is still unknown after what the rest measured; 1 before any
+    rest or with HOLD_BIAS_STD 0 (no fade)."""
+    sr = cfg[C_HOLD_BIAS_STD]
+    if sr > 0.0 and st[I_RESTSEEN] != 0.0:
+        vb = _bias_var(st, nine)
+        return vb / (vb + sr * sr)
+    return 1.0
+
+
+@njit(**_STAGE)
 def _hold_fraction(st, cfg, nine):
     """How much of the accelerometer's correction of the bias (and scale) states to take back:
-    :func:`_hold_shut`; once a rest has measured the bias, times the fade vb / (vb +
-    HOLD_BIAS_STD^2) with vb the mean bias variance (the hold fades as far as the rest made the
-    bias known; learning in motion alone does not fade it), the fade undone by the fraction
-    v / (v + SLOWINN_HOLD) of the slow innovation variance v (a sustained acceleration moves
-    even a known bias)."""
-    fade = 1.0
-    sr = cfg[C_HOLD_BIAS_STD]
-    if sr > 0.0 and st[I_RESTSEEN] != 0.0:  # a rest has measured the bias: what is left uncertain
-        vb = _bias_var(st, nine)
-        fade = vb / (vb + sr * sr)
-        if cfg[C_SLOWINN_HOLD] > 0.0:
-            v = st[I_INV]
-            fade += (1.0 - fade) * v / (v + cfg[C_SLOWINN_HOLD])
+    :func:`_hold_shut` times the fade of :func:`_rest_fade` (the hold fades as far as the rest
+    made the bias known; learning in motion alone does not fade it), the fade undone by the
+    fraction v / (v + SLOWINN_HOLD) of the slow innovation variance v (a sustained acceleration
+    moves even a known bias)."""
+    fade = _rest_fade(st, cfg, nine)
+    if fade < 1.0 and cfg[C_SLOWINN_HOLD] > 0.0:
+        v = st[I_INV]
+        fade += (1.0 - fade) * v / (v + cfg[C_SLOWINN_HOLD])
     return _hold_shut(st, cfg) * fade
 
 
 @njit(**_STAGE)
 def _horizontal_share(st, cfg, nine):
-    """The part of the hold applied across c: HOLD_HORIZONTAL; with HOLD_HZ_FADE, once a rest
-    has measured the bias, 1 - (1 - HOLD_HORIZONTAL) vb / (vb + HOLD_BIAS_STD^2), vb the mean
-    bias variance (the share let through fades as far as the rest made the bias known)."""
+    """The part of the hold applied across c: HOLD_HORIZONTAL; with HOLD_HZ_FADE, 1 - (1 -
+    HOLD_HORIZONTAL) times the fade of :func:`_rest_fade`, from the bias variance after the
+    update (the share let through fades as far as a rest made the bias known)."""
     hz = cfg[C_HOLD_HORIZONTAL]
-    sr = cfg[C_HOLD_BIAS_STD]
-    if cfg[C_HOLD_HZ_FADE] != 0.0 and sr > 0.0 and st[I_RESTSEEN] != 0.0 and hz < 1.0:
-        vb = _bias_var(st, nine)
-        hz = 1.0 - (1.0 - hz) * vb / (vb + sr * sr)
+    if cfg[C_HOLD_HZ_FADE] != 0.0 and hz < 1.0:
+        fade = _rest_fade(st, cfg, nine)
+        if fade < 1.0:
+            hz = 1.0 - (1.0 - hz) * fade
     return hz
 
 
