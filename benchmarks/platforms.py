@@ -65,6 +65,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  rest: no drift growth with vibration", D.with_values({"rest.drift_per_vibration": 0.0})),
         ("  rest: drift growth 1.0 per m/s2", D.with_values({"rest.drift_per_vibration": 1.0})),
         ("  rest: drift test without its noise", D.with_values({"rest.drift_noise": 0.0})),
+        ("  scale prior 0.5 % (before)", D.with_values({"gyr_scale.std": 0.005})),
         ("  rest: vertical at once (vertical_s 0)", D.with_values({"rest.vertical_s": 0.0})),
         ("  rest: vertical after 4 s", D.with_values({"rest.vertical_s": 4.0})),
         ("  rest: quiet_acc 4 (raw accel. vibrating)", D.with_values({"rest.quiet_acc": 4.0})),

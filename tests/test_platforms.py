@@ -567,3 +567,31 @@ def test_the_drift_test_allows_for_its_own_noise(rate):
     heading at 95 Hz: 2.47 deg against 1.88)."""
     assert _rest_breaks(Params(), rate) <= 1
     assert _rest_breaks(Params().with_values({"rest.drift_noise": 0.0}), rate) >= 8
+
+
+def test_the_scale_prior_is_wide_enough_for_an_uncalibrated_consumer_gyroscope(monkeypatch):
+    """A handheld consumer part with its zero-rate offsets calibrated (±0.3 deg/s) but not its
+    scale (±2 %, an MPU-6050 is specified to ±3 %), at 100 Hz: with the scale prior at its
+    default 0.75 % the tilt is 5-7 % better than with the 0.5 % of before (four draws, mean
+    0.84 -> 0.79 deg); with the scale states off (the mechanism removed) it is worse still."""
+    from dataclasses import replace
+
+    from dcmimu.params import GyrScale
+    from dcmimu.simulate import platforms as pf
+
+    monkeypatch.setitem(pf.GRADES, "calibrated", replace(GRADES["consumer"], name="calibrated",
+                                                         gyr_offset_max=0.3 * D))
+
+    def mean_incl(params):
+        out = []
+        for seed in range(4):
+            sim = pf.platform_recording("handheld", 100.0, "calibrated", seed=seed)
+            out.append(_inclination_rmse(estimate(sim.gyr, sim.acc, t=sim.t, params=params), sim))
+        return float(np.mean(out))
+
+    now = mean_incl(Params())
+    before = mean_incl(Params(gyr_scale=GyrScale(std=0.005)))
+    none = mean_incl(Params(gyr_scale=None))
+    assert Params().gyr_scale.std == 0.0075
+    assert now < 0.97 * before
+    assert before < none

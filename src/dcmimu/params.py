@@ -292,17 +292,19 @@ class GyrScale(_Group):
     Attributes
     ----------
     std : float
-        Prior standard deviation of each axis's scale error, a fraction (default 0.005).
-        Consumer MEMS gyroscopes are specified to ±1–3 % before calibration, BROAD's
-        calibrated one reads 0.2–0.4 % low; a wider prior learns faster but lets k absorb
-        other errors (timing, misalignment) on some recordings (``docs/accuracy.md``).
+        Prior standard deviation of each axis's scale error, a fraction (default 0.0075).
+        Consumer MEMS gyroscopes are specified to ±1–3 % before calibration (an MPU-6050:
+        ±3 %), BROAD's calibrated one reads 0.2–0.4 % low; 0.75 % is between the two. A wider
+        prior learns faster but lets k absorb other errors (timing, misalignment) on some
+        recordings: at 1 % BROAD's trial 32 goes from 0.41° to 0.45° and the smoother
+        from 1.00 to 1.03 × offline VQF (``docs/accuracy.md``).
     q2 : float
         Random walk of the scale errors, 1/s (1/s² per sample without ``rate_independent``);
         0 = constant (default: a MEMS gyroscope's scale drifts with temperature far more
         slowly than a recording lasts).
     """
 
-    std: float = 0.005
+    std: float = 0.0075
     q2: float = 0.0
 
     SWITCH: ClassVar[str] = "std"
