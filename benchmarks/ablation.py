@@ -38,7 +38,7 @@ def main() -> None:
         ("Params() (recommended default)", D, 1),
         ("  first-order prediction (paper)", D.replace(prediction="first_order"), 1),
         ("  no scale-error states (gyr_scale=None)", D.replace(gyr_scale=None), 1),
-        ("  scale prior 0.5 % (before; gyr_scale.std = 0.005)", D.with_values({"gyr_scale.std": 0.005}), 1),
+        ("  scale prior 0.5 % (before)", D.with_values({"gyr_scale.std": 0.005}), 1),
         ("  the same at 1/3 of the rate", D.with_values({"gyr_scale.std": 0.005}), 3),
         ("  scale prior 1 % (gyr_scale.std = 0.01)", D.with_values({"gyr_scale.std": 0.01}), 1),
         ("  scale prior 0.3 % (gyr_scale.std = 0.003)", D.with_values({"gyr_scale.std": 0.003}), 1),
