@@ -572,8 +572,8 @@ def test_the_drift_test_allows_for_its_own_noise(rate):
 def test_the_scale_prior_is_wide_enough_for_an_uncalibrated_consumer_gyroscope(monkeypatch):
     """A handheld consumer part with its zero-rate offsets calibrated (±0.3 deg/s) but not its
     scale (±2 %, an MPU-6050 is specified to ±3 %), at 100 Hz: with the scale prior at its
-    default 0.75 % the tilt is 5-7 % better than with the 0.5 % of before (four draws, mean
-    0.84 -> 0.79 deg); with the scale states off (the mechanism removed) it is worse still."""
+    default 0.75 % the tilt is about 6 % better than with the 0.5 % of before (four draws,
+    mean 0.84 -> 0.79 deg); with the scale states off (the mechanism removed) it is worse still."""
     from dataclasses import replace
 
     from dcmimu.params import GyrScale

@@ -296,8 +296,9 @@ class GyrScale(_Group):
         Consumer MEMS gyroscopes are specified to ±1–3 % before calibration (an MPU-6050:
         ±3 %), BROAD's calibrated one reads 0.2–0.4 % low; 0.75 % is between the two. A wider
         prior learns faster but lets k absorb other errors (timing, misalignment) on some
-        recordings: at 1 % BROAD's trial 32 goes from 0.41° to 0.45° and the smoother
-        from 1.00 to 1.03 × offline VQF (``docs/accuracy.md``).
+        recordings: from 0.5 % to 0.75 % BROAD's trial 32 goes from 0.41° to 0.42° and the
+        smoother from 1.005 to 1.015 × offline VQF, at 1 % to 0.45° and 1.03 ×
+        (``docs/accuracy.md``).
     q2 : float
         Random walk of the scale errors, 1/s (1/s² per sample without ``rate_independent``);
         0 = constant (default: a MEMS gyroscope's scale drifts with temperature far more
