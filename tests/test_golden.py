@@ -40,7 +40,7 @@ def fresh(golden):
 
 
 @pytest.mark.parametrize("rec", ["sim", "excerpt", "veh"])
-@pytest.mark.parametrize("case", ["default", "default6", "paper", "cpp", "smooth", "smooth6"])
+@pytest.mark.parametrize("case", ["default", "default6", "paper", "cpp", "smooth", "smooth6", "smooth_rts", "smooth6_rts"])
 def test_outputs_match_the_snapshot(golden, fresh, rec, case):
     prefix = f"{rec}/{case}/"
     keys = sorted(k for k in golden if k.startswith(prefix))

@@ -5,7 +5,8 @@ from dcmimu import Params, estimate
 from dcmimu._kernels import dcm as K
 from dcmimu._kernels import smoother as _sm
 from dcmimu.experiments.metrics import rmse
-from dcmimu.filter import _config, _initial_state, prepare_inputs
+from dcmimu.errors import InputError
+from dcmimu.filter import _config, _initial_state, _reversed, fuse_two, prepare_inputs
 from dcmimu.simulate import simulate
 
 
@@ -14,17 +15,122 @@ def sim():
     return simulate(60, 100, motion="mixed", seed=7, max_acc=3.0, gyr_bias=np.radians([1.0, -0.5, 0.8]))
 
 
-def test_smoother_beats_filter_on_simulated_motion(sim):
+@pytest.mark.parametrize("method", ["two-filter", "rts"])
+def test_smoother_beats_filter_on_simulated_motion(sim, method):
     f = estimate(sim.gyr, sim.acc, t=sim.t)
-    s = estimate(sim.gyr, sim.acc, t=sim.t, smooth=True)
+    s = estimate(sim.gyr, sim.acc, t=sim.t, smooth=method)
     ef, es = rmse(f.quat, sim.quat, sim.movement), rmse(s.quat, sim.quat, sim.movement)
     assert es.inclination < 0.8 * ef.inclination
     assert np.allclose(np.linalg.norm(s.dcm, axis=1), 1, atol=1e-12)
-    # at the end both have seen the same data
-    assert np.allclose(s.dcm[-1], f.dcm[-1], atol=1e-12) and np.allclose(s.bias[-1], f.bias[-1], atol=1e-12)
+    # at the end both have seen the same data: the bias (from the RTS pass in both methods) and,
+    # for the RTS pass, c are the filter's
+    assert np.allclose(s.bias[-1], f.bias[-1], atol=1e-12)
+    if method == "rts":
+        assert np.allclose(s.dcm[-1], f.dcm[-1], atol=1e-12)
     # smoothing never increases the variance; the bias is known better early on
     assert np.all(s.bias_std <= f.bias_std * (1 + 1e-9) + 1e-15)
     assert np.all(s.bias_std[0] < 0.5 * f.bias_std[0])
+
+
+def test_the_two_filter_smoother_changes_only_the_dcm_vector_of_the_rts_pass(sim):
+    """Bias, its standard deviation, the scale errors and the covariance are the RTS pass's;
+    c differs (and with it the yaw, integrated from it)."""
+    r = estimate(sim.gyr, sim.acc, t=sim.t, smooth="rts", cov=True)
+    s = estimate(sim.gyr, sim.acc, t=sim.t, smooth=True, cov=True)
+    for name in ("bias", "bias_std", "gyr_scale", "cov", "status"):
+        assert np.array_equal(getattr(s, name), getattr(r, name)), name
+    assert np.abs(s.dcm - r.dcm).max() > 1e-4
+
+
+def test_smooth_takes_only_a_known_method(sim):
+    with pytest.raises(InputError, match="smooth must be"):
+        estimate(sim.gyr[:100], sim.acc[:100], t=sim.t[:100], smooth="kalman")
+
+
+def test_time_reversal_is_exact_and_its_own_inverse(sim):
+    """The reversed recording undoes the forward one: integrating the gyroscope forward and
+    then the reversed rates from where it ended comes back to the start (to rounding), and
+    reversing twice gives the recording back."""
+    g, a, h = prepare_inputs(sim.gyr[:2000], sim.acc[:2000], t=sim.t[:2000])
+    gr, ar, hr = _reversed(g, a, h)
+    g2, a2, h2 = _reversed(gr, ar, hr)
+    assert np.array_equal(g2[1:], g[1:]) and np.array_equal(a2, a) and np.array_equal(h2[1:], h[1:])
+    assert np.isclose(hr[1:].sum(), h[1:].sum())
+    dead = Params.paper().replace(q_dcm2=1e-12, prediction="exact")
+    nan = np.full_like(a, np.nan)  # predict only: the gyroscope alone turns c
+    c0 = (0.3, -0.2, 0.93)
+    fwd = estimate(g, nan, dt=h, params=dead.replace(x0=c0 + (0, 0, 0)), init="params")
+    gr[0] = 0.0
+    back = estimate(gr, nan, dt=hr, params=dead.replace(x0=tuple(fwd.dcm[-1]) + (0, 0, 0)), init="params")
+    c0 = np.array(c0) / np.linalg.norm(c0)
+    # the first forward step turns c by g[0] over h[0], which the reversed recording does not undo
+    first = estimate(g[:1], nan[:1], dt=h[:1], params=dead.replace(x0=tuple(c0) + (0, 0, 0)), init="params")
+    assert np.degrees(np.arccos(min(1.0, back.dcm[-1] @ first.dcm[0]))) < 1e-6
+    assert np.degrees(np.arccos(min(1.0, back.dcm[-1] @ c0))) > 1e-3  # that step is not nothing
+    # shifted by a sample, the rates no longer retrace the motion
+    off = np.roll(gr, 1, axis=0)
+    off[0] = 0.0
+    wrong = estimate(off, nan, dt=hr, params=dead.replace(x0=tuple(fwd.dcm[-1]) + (0, 0, 0)), init="params")
+    assert np.degrees(np.arccos(min(1.0, wrong.dcm[-1] @ first.dcm[0]))) > 1e-3
+
+
+def test_fuse_two_weights_by_the_inverse_covariances():
+    rng = np.random.default_rng(3)
+    n = 200
+    u = rng.standard_normal((n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    d = 1e-3 * rng.standard_normal((n, 3))
+    c1 = u + d
+    c1 /= np.linalg.norm(c1, axis=1)[:, None]
+    c2 = u - d
+    c2 /= np.linalg.norm(c2, axis=1)[:, None]
+    eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+    # equal covariances: the normalised mean; swapping the inputs changes nothing
+    mid = (c1 + c2) / np.linalg.norm(c1 + c2, axis=1)[:, None]
+    assert np.allclose(fuse_two(c1, 1e-4 * eye, c2, 1e-4 * eye), mid, atol=1e-14)
+    assert np.allclose(fuse_two(c2, 1e-4 * eye, c1, 1e-4 * eye), mid, atol=1e-14)
+    # variances 1 : 3 put the result a quarter of the way from c1 to c2 (small angles)
+    got = fuse_two(c1, 1e-4 * eye, c2, 3e-4 * eye)
+    want = 0.75 * c1 + 0.25 * c2
+    want /= np.linalg.norm(want, axis=1)[:, None]
+    assert np.allclose(got, want, atol=1e-8) and np.allclose(np.linalg.norm(got, axis=1), 1, atol=1e-14)
+    # only the covariance across the vector counts: variance along it changes nothing
+    along = 1e-4 * eye + np.einsum("ni,nj->nij", mid, mid)
+    assert np.allclose(fuse_two(c1, along, c2, 3e-4 * eye), got, atol=1e-8)
+    # an anisotropic covariance pulls only across its uncertain direction
+    e = np.cross(u, [0.0, 0.0, 1.0])
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    P1 = 1e-8 * eye + 1e2 * np.einsum("ni,nj->nij", e, e)  # c1 unsure only along e
+    got = fuse_two(c1, P1, c2, 1e-4 * eye)
+    assert np.allclose(np.sum((got - c2) * e, axis=1), 0, atol=1e-5)  # c2 decides along e
+    f = np.cross(u, e)
+    assert np.allclose(np.sum((got - c1) * f, axis=1), 0, atol=1e-6)  # c1 across it
+
+
+def test_the_two_filter_pass_gains_on_a_vehicle_where_the_rts_pass_does_not():
+    """A vehicle in sustained turns (industrial part, 50 Hz, seed 0): the RTS pass's tilt
+    keeps most of the online filter's error in the turns (4.1 -> 3.2 deg); the filter run
+    both ways with the smoothed bias and the two combined gets 2.0 deg. Each pass alone
+    (measured 2.3 forward, 2.4 backward) is worse than the two combined."""
+    import dcmimu.filter as F
+    from dcmimu.experiments import recordings as R
+    from dcmimu.simulate.platforms import platform_recording
+
+    sim = platform_recording("vehicle", 50.0, "industrial", seed=0)
+    case = R.case_from_simulation("vehicle", sim)
+
+    def incl(smooth):
+        return R.score(case, R.dcmimu_estimator(Params(), smooth=smooth)(case)).inclination
+
+    rts, two = incl("rts"), incl(True)
+    assert two < 0.7 * rts
+    orig = F.fuse_two
+    try:
+        for pick in (lambda c1, P1, c2, P2: c1, lambda c1, P1, c2, P2: c2):
+            F.fuse_two = pick
+            assert incl(True) > 1.08 * two
+    finally:
+        F.fuse_two = orig
 
 
 @pytest.mark.parametrize("params", [Params(), Params(gyr_scale=None)], ids=["9 states", "6 states"])
@@ -70,7 +176,7 @@ def test_backward_pass_matches_plain_numpy_rts(sim, params):
         Ps = Pk + C @ (Ps - Pn) @ C.T
         out.append(xs)
     ref = np.array(out[::-1])
-    res = estimate(sim.gyr[:n], sim.acc[:n], t=sim.t[:n], params=params, smooth=True, cov=True)
+    res = estimate(sim.gyr[:n], sim.acc[:n], t=sim.t[:n], params=params, smooth="rts", cov=True)
     assert np.allclose(res.dcm, ref[:, :3], atol=1e-10) and np.allclose(res.bias, ref[:, 3:6], atol=1e-10)
     assert res.cov.shape[1:] == (N, N) and np.allclose(res.cov[0], Ps, rtol=1e-6, atol=1e-14)
     assert np.linalg.eigvalsh(res.cov).min() > -1e-12

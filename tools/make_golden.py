@@ -118,7 +118,7 @@ def compute_heading(gyr, acc, dt, mag) -> dict[str, np.ndarray]:
 
 
 def cases() -> dict:
-    """name -> (Params, smooth)."""
+    """name -> (Params, smooth: False, True or a smoother method)."""
     from dcmimu.params import Params
 
     return {
@@ -128,6 +128,8 @@ def cases() -> dict:
         "cpp": (Params.cpp(), False),
         "smooth": (Params(), True),
         "smooth6": (Params().replace(gyr_scale=None), True),
+        "smooth_rts": (Params(), "rts"),
+        "smooth6_rts": (Params().replace(gyr_scale=None), "rts"),
     }
 
 

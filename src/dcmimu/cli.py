@@ -123,8 +123,9 @@ def _filter_options(f):
                          help="Start from the first accelerometer sample, or level (the paper's x0)."),
             click.option("--calibration", "cal_file", type=click.Path(dir_okay=False),
                          help="Apply this calibration (from `dcmimu calibrate`) first; uses the temperature column."),
-            click.option("--smooth", is_flag=True, help="Offline: Rauch-Tung-Striebel smoother over the whole "
-                                                        "recording (each estimate uses past and future samples).")]):
+            click.option("--smooth", is_flag=True, help="Offline: smoother over the whole recording (each "
+                         "estimate uses past and future samples): the Rauch-Tung-Striebel pass gives the bias, "
+                         "then the filter run forward and backward with it, combined.")]):
         f = opt(f)
     return f
 
@@ -379,7 +380,8 @@ Examples:
   dcmimu benchmark broad DIR --9d          # with the magnetometer: absolute heading
   dcmimu benchmark broad DIR --decimate 3  # the same trials at a third of the rate
 \b
-Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-paper, dcmimu-cpp, madgwick, mahony,
+Estimators: dcmimu (Params()), dcmimu-smooth (two-filter), dcmimu-smooth-rts (the RTS pass
+alone), dcmimu-paper, dcmimu-cpp, madgwick, mahony,
 and, when installed (pip install 'dcmimu[compare]'), vqf, vqf-clip10, vqf-offline,
 vqf-offline-clip10, imufusion. Errors with BROAD's definitions over the movement phase:
 inclination, heading (after removing the heading offset at the first moving sample) and
@@ -453,8 +455,8 @@ the yaw drift (deg/min, the slope of the unwrapped heading error: it still ranks
 once a heading error has wrapped and its RMSE saturates near 104 deg), and the largest
 |bias| on each axis (deg/s) with the time it happened. With --out: a
 CSV, a JSON and, with --plot, a figure of yaw change and bias over time per file.
-Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-paper, and when installed
-(pip install 'dcmimu[compare]') vqf, vqf-offline, imufusion.
+Estimators: dcmimu (Params()), dcmimu-smooth, dcmimu-smooth-rts, dcmimu-paper, and when
+installed (pip install 'dcmimu[compare]') vqf, vqf-offline, imufusion.
 """
 
 

@@ -419,7 +419,7 @@ def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
 def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
              dt: Union[float, ArrayLike, None] = None, t: Optional[ArrayLike] = None,
              params: Optional[Params] = None, init: Init = "accel", cov: bool = False,
-             smooth: bool = False, progress: Optional[Callable[[int, int], None]] = None,
+             smooth: Union[bool, str] = False, progress: Optional[Callable[[int, int], None]] = None,
              state: Optional[FilterState] = None, mag: Optional[ArrayLike] = None,
              heading: Optional[HeadingParams] = None) -> Result:
     """Estimate attitude and gyroscope bias over a whole recording, or one part of it.
@@ -443,10 +443,15 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     cov : bool
         Also return the covariance of the filter's states for every sample (6×6 of (c, b), or 9×9 with the scale-error
         states on, the (c, b) block of the 9×9 covariance).
-    smooth : bool
-        Offline: run the Rauch–Tung–Striebel smoother over the filter's results (uses
-        every sample, past and future, for each estimate; about 1.1 kB of memory per
-        sample with the scale-error states, 0.6 kB without). Yaw is then integrated from the smoothed bias with the "row" method.
+    smooth : bool or {"two-filter", "rts"}
+        Offline: use every sample, past and future, for each estimate. True or
+        ``"two-filter"``: the Rauch–Tung–Striebel smoother gives the bias and the scale
+        errors, then the filter is run forward and on the time-reversed recording with them
+        given, and the two DCM vectors are combined per sample by their covariances
+        (:func:`fuse_two`); four passes in all. ``"rts"``: the RTS smoother alone (its DCM
+        vector too; the smoother before 2026-12-18, two passes). About 1.1 kB of memory per
+        sample with the scale-error states, 0.6 kB without. Yaw is integrated from the smoothed
+        bias and DCM vector with the "row" method; ``cov`` is the RTS pass's covariance.
     progress : callable(done, total), optional
         Called after each chunk of samples.
     state : FilterState, optional
@@ -473,6 +478,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         When the magnitudes look like deg/s or g.
     """
     params, cfg = _config(params, init)
+    method = _smooth_method(smooth)
     if state is not None and smooth:
         raise InputError("smooth=True looks at the whole recording at once; it cannot start from a state")
     if state is not None and not isinstance(state, FilterState):
@@ -496,13 +502,21 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     st = _initial_state(params) if state is None else _raw_from_state(state, cfg)
     before_kernels(heading=m is not None)
     if smooth:
-        res = _smooth(st, cfg, params, g, a, h, cov, progress)
+        res = _smooth(st, cfg, params, g, a, h, cov, progress, method)
         return res if m is None else _with_heading(res, _heading.smooth(res.quat, m, h, heading))
     res = _forward(st, cfg, params, g, a, h, cov, progress, t)
     if m is None:
         return res
     hrun = _heading.run(res.quat, m, h, heading, None if state is None else state.heading)
     return _with_heading(res, hrun)
+
+
+def _smooth_method(smooth) -> str:
+    if smooth is True or smooth is False or isinstance(smooth, (bool, np.bool_)):
+        return SMOOTHERS[0]
+    if isinstance(smooth, str) and smooth in SMOOTHERS:
+        return smooth
+    raise InputError(f"smooth must be True, False or one of {', '.join(map(repr, SMOOTHERS))}, got {smooth!r}")
 
 
 def _with_heading(res: Result, hrun: "_heading.HeadingRun") -> Result:
@@ -563,13 +577,17 @@ def _full_cov(st: np.ndarray, cfg: np.ndarray) -> np.ndarray:
     return P + np.triu(P, 1).T
 
 
-def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
+#: Smoother methods of ``estimate(..., smooth=...)``: True means the first.
+SMOOTHERS = ("two-filter", "rts")
+def _smooth(st, cfg, params, g, a, h, cov, progress, method="two-filter") -> Result:
     """Forward filter with recorded predictions, then the RTS backward pass (over all the
-    filter's states, scale errors included)."""
+    filter's states, scale errors included); with ``method="two-filter"`` the DCM vector is then
+    estimated again by :func:`_two_filter` from the smoothed bias and scale errors."""
     n = g.shape[0]
     cfg = cfg.copy()
     cfg[_k.C_RECORD] = 1.0  # record the predictions
     N, T, nf = _sm.record_shapes(cfg)
+    share = 0.5 if method == "rts" else 0.25  # of the progress, for the recorded forward pass
     xm = np.empty((n, N))
     Pm = np.empty((n, T))
     Fr = np.empty((n, nf))
@@ -582,7 +600,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
         _sm_forward(st, cfg, g[s:e], a[s:e], h[s:e], xm[s:e], Pm[s:e], Fr[s:e], xp[s:e], Pp[s:e], hf[s:e],
                     status[s:e])
         if progress is not None:
-            progress(e // 2, n)
+            progress(int(e * share), n)
     xs = np.empty((n, N))
     pd = np.empty((n, N))
     Ps = np.empty((n if cov else 0, N, N))
@@ -592,6 +610,10 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
     # leans on (held too, the shared Husky bag's smoothed inclination went 0.44 -> 0.82 deg)
     _sm_backward(xm, Pm, Fr, xp, Pp, hf, 0.0, status, xs, pd, Ps)
     del xm, Pm, Fr, xp, Pp
+    if method == "two-filter":
+        if progress is not None:
+            progress(n // 2, n)
+        xs[:, :3] = _two_filter(params, g, a, h, xs, pd, progress, n // 2)
     cs = np.empty((n, 2))
     _sm_yaw_pass(xs, g, h, status, cs)
     if progress is not None:
@@ -604,6 +626,121 @@ def _smooth(st, cfg, params, g, a, h, cov, progress) -> Result:
         dt=h, cov=Ps if cov else None, params=params,
         gyr_scale=xs[-1, 6:9].copy() if N == 9 else None,
     )
+
+
+def _two_filter(params, g, a, h, xs, pd, progress, done) -> np.ndarray:
+    """The DCM vector of the two-filter smoother: the filter run forward and on the time-reversed
+    recording with the RTS pass's bias and scale errors given (not learnt), the two estimates
+    combined per sample by their covariances (:func:`fuse_two`).
+
+    The forward pass starts from the RTS pass's c at the first sample, the backward one from the
+    forward pass's c at the last (both with their variances), not from the accelerometer: started cold where a simulated industrial handheld's recording ends
+    in motion, the reversed pass was 1.5° off in its first second and 0.8° over its first 10 s
+    (0.06° once warm)."""
+    n = g.shape[0]
+    k = xs[:, 6:9] if xs.shape[1] == 9 else 0.0
+    rate = (1.0 - k) * (g - xs[:, 3:6])  # NaN rows stay NaN: skipped in both passes
+    given = dataclasses.replace(params, p_bias2_init=GIVEN_BIAS_VAR, q_bias2=GIVEN_BIAS_VAR * 1e-2,
+                                rest=None, motion_bias=None, gyr_scale=None)
+
+    def run(gi, ai, hi, c0, var0):
+        p = dataclasses.replace(given, x0=tuple(float(v) for v in c0) + (0.0, 0.0, 0.0),
+                                p_dcm2_init=max(float(var0), 1e-12))
+        gi[0] = 0.0  # the pass starts in the given state at that sample: nothing turns it before
+        return _tilt_pass(p, gi, ai, hi)
+
+    cf, Pf = run(rate.copy(), a, h, xs[0, :3], 0.5 * pd[0, :3].sum())
+    if progress is not None:
+        progress(done + n // 4, n)
+    cb, Pb = run(*_reversed(rate, a, h), cf[-1], 0.5 * np.trace(Pf[-1]))
+    return fuse_two(cf, Pf, cb[::-1], Pb[::-1])
+
+
+#: Variance (rad/s)² given to a bias that is known (the two-filter smoother's passes): the
+#: filter keeps it where it is.
+GIVEN_BIAS_VAR = 1e-14
+
+
+def _reversed(g, a, h):
+    """The time-reversed recording: samples in reverse order, the gyroscope negated, and each
+    rate and period moved to the step it now covers (row j spans t[n-j] back to t[n-1-j])."""
+    gr = np.empty_like(g)
+    hr = np.empty_like(h)
+    gr[0] = -g[-1]
+    gr[1:] = -g[:0:-1]
+    hr[0] = h[-1]
+    hr[1:] = h[:0:-1]
+    return gr, np.ascontiguousarray(a[::-1]), hr
+
+
+def _tilt_pass(params, g, a, h):
+    """c (n, 3) and its covariance (n, 3, 3) from a run of the filter with ``init="params"``."""
+    _, cfg = _config(params, "params")
+    st = _initial_state(params)
+    n = g.shape[0]
+    c = np.empty((n, 3))
+    Pc = np.empty((n, 3, 3))
+    m = min(n, CHUNK)
+    out_x, out_pd, out_cs, out_a = _blocks(m, (6, 3, 2, 3))
+    out_P = np.empty((m, 6, 6))
+    status = np.empty(m, dtype=np.int8)
+    for s in range(0, n, CHUNK):
+        e = min(n, s + CHUNK)
+        L = e - s
+        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[:L], out_pd[:L], out_cs[:L], out_a[:L], out_P[:L],
+                   status[:L])
+        c[s:e] = out_x[:L, :3]
+        Pc[s:e] = out_P[:L, :3, :3]
+    return c, Pc
+
+
+def fuse_two(c1: np.ndarray, P1: np.ndarray, c2: np.ndarray, P2: np.ndarray) -> np.ndarray:
+    """Combine two estimates of a unit vector per row by their covariances.
+
+    In the plane tangent to the normalised mean u of the two (basis E), the estimates are
+    x_i = Eᵀ c_i with covariances Eᵀ P_i E; the result is u + E x, normalised, with
+    x = (J1 + J2)⁻¹ (J1 x1 + J2 x2) and J_i the inverse covariances.
+
+    Parameters
+    ----------
+    c1, c2 : (n, 3) ndarray
+        Unit vectors.
+    P1, P2 : (n, 3, 3) ndarray
+        Their covariances (positive definite across the vector).
+
+    Returns
+    -------
+    (n, 3) ndarray
+        Unit vectors. Where the two point apart (u undefined), c1.
+    """
+    u = c1 + c2
+    nu = np.linalg.norm(u, axis=1)
+    bad = ~(nu > 1e-9)
+    u = np.where(bad[:, None], c1, u / np.where(bad, 1.0, nu)[:, None])
+    ref = np.where((np.abs(u[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = ref - np.sum(ref * u, axis=1)[:, None] * u
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    E = np.stack([e1, np.cross(u, e1)], axis=2)  # (n, 3, 2)
+
+    def info(c, P):
+        S = np.einsum("nji,njk,nkl->nil", E, P, E)
+        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+        J = np.stack([np.stack([S[:, 1, 1], -S[:, 0, 1]], 1), np.stack([-S[:, 1, 0], S[:, 0, 0]], 1)], 1)
+        J /= np.where(det > 0.0, det, np.inf)[:, None, None]  # a degenerate covariance: no weight
+        return J, np.einsum("nij,ni->nj", E, c)
+
+    J1, x1 = info(c1, P1)
+    J2, x2 = info(c2, P2)
+    Js = J1 + J2
+    rhs = np.einsum("nij,nj->ni", J1, x1) + np.einsum("nij,nj->ni", J2, x2)
+    det = Js[:, 0, 0] * Js[:, 1, 1] - Js[:, 0, 1] * Js[:, 1, 0]
+    ok = det > 0.0
+    d = np.where(ok, det, 1.0)
+    x = np.stack([(Js[:, 1, 1] * rhs[:, 0] - Js[:, 0, 1] * rhs[:, 1]) / d,
+                  (Js[:, 0, 0] * rhs[:, 1] - Js[:, 1, 0] * rhs[:, 0]) / d], axis=1)
+    c = u + np.einsum("nij,nj->ni", E, x)
+    c /= np.linalg.norm(c, axis=1)[:, None]
+    return np.where((ok & ~bad)[:, None], c, c1)
 
 
 @dataclass(frozen=True)

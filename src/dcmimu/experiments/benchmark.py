@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import pathlib
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -85,7 +85,7 @@ def load_trials(directory: str | pathlib.Path, names: Optional[Sequence[str]] = 
     return trials
 
 
-def dcmimu_estimator(params: Params, smooth: bool = False) -> Estimator:
+def dcmimu_estimator(params: Params, smooth: Union[bool, str] = False) -> Estimator:
     """An estimator running :func:`dcmimu.estimate` with ``params``."""
     def run(gyr: np.ndarray, acc: np.ndarray, rate: float) -> np.ndarray:
         return estimate(gyr, acc, rate=rate, params=params, smooth=smooth).quat
@@ -167,6 +167,7 @@ def estimators(names: Optional[Sequence[str]] = None) -> dict[str, Estimator]:
     table: dict[str, Callable[[], Optional[Estimator]]] = {
         "dcmimu": lambda: dcmimu_estimator(Params()),
         "dcmimu-smooth": lambda: dcmimu_estimator(Params(), smooth=True),
+        "dcmimu-smooth-rts": lambda: dcmimu_estimator(Params(), smooth="rts"),
         "dcmimu-paper": lambda: dcmimu_estimator(Params.paper()),
         "dcmimu-cpp": lambda: dcmimu_estimator(Params.cpp()),
         "madgwick": lambda: (lambda g, a, r: baselines.madgwick(g, a, rate=r).quat),

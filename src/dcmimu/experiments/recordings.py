@@ -28,7 +28,7 @@ import json
 import math
 import pathlib
 from dataclasses import dataclass, field
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Union
 
 import numpy as np
 
@@ -151,7 +151,7 @@ SUFFIXES = (".hdf5", ".h5", ".mat", ".bag", ".ulg", ".csv", ".mcap", ".db3")
 
 # ---- estimators -------------------------------------------------------------------------
 
-def dcmimu_estimator(params: Params, smooth: bool = False) -> Estimator:
+def dcmimu_estimator(params: Params, smooth: Union[bool, str] = False) -> Estimator:
     """:func:`dcmimu.estimate` with ``params`` on the case's own timestamps."""
     def run(c: Case) -> Output:
         r = estimate(c.gyr, c.acc, t=c.t, params=params, smooth=smooth)
@@ -210,6 +210,7 @@ def _imufusion() -> Optional[Estimator]:
 ESTIMATORS: dict[str, Callable[[], Optional[Estimator]]] = {
     "dcmimu": lambda: dcmimu_estimator(Params()),
     "dcmimu-smooth": lambda: dcmimu_estimator(Params(), smooth=True),
+    "dcmimu-smooth-rts": lambda: dcmimu_estimator(Params(), smooth="rts"),
     "dcmimu-paper": lambda: dcmimu_estimator(Params.paper()),
     "vqf": lambda: _vqf(False),
     "vqf-offline": lambda: _vqf(True),
