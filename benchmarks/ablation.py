@@ -39,6 +39,8 @@ def main() -> None:
         ("  first-order prediction (paper)", D.replace(prediction="first_order"), 1),
         ("  no scale-error states (gyr_scale=None)", D.replace(gyr_scale=None), 1),
         ("  scale prior 0.5 % (before)", D.with_values({"gyr_scale.std": 0.005}), 1),
+        ("  quiet rest as any (rest.quiet_gyr 0, before)", D.with_values({"rest.quiet_gyr": 0.0}), 1),
+        ("  quiet rest to 1 % of bias_r2 (quiet_min)", D.with_values({"rest.quiet_min": 0.01}), 1),
         ("  the same at 1/3 of the rate", D.with_values({"gyr_scale.std": 0.005}), 3),
         ("  scale prior 1 % (gyr_scale.std = 0.01)", D.with_values({"gyr_scale.std": 0.01}), 1),
         ("  scale prior 0.3 % (gyr_scale.std = 0.003)", D.with_values({"gyr_scale.std": 0.003}), 1),

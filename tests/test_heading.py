@@ -142,10 +142,12 @@ def test_a_magnet_attached_becomes_hard_iron():
 
 
 def _after_a_gap(sim, mr, **kw):
-    """The heading filter fed a relative yaw that drifts by 18° while the magnetometer is out
-    for 60 s (a gyroscope left alone), errors in degrees."""
+    """The heading filter fed a relative yaw that drifts by 25° while the magnetometer is out
+    for 60 s (a gyroscope left alone), errors in degrees. (At 18°, the innovation gate's edge,
+    about as many samples pass the gate as fail, and whether the recovery or the plain
+    updates bring the heading back turns on the last bits of the input.)"""
     r = estimate(sim.gyr, sim.acc, t=sim.t)
-    drift = np.radians(18.0) * np.clip((sim.t - 30) / 60, 0, 1)
+    drift = np.radians(25.0) * np.clip((sim.t - 30) / 60, 0, 1)
     q_rel = quat_mul(quat_about_z(drift), r.quat)
     mag = mr.mag.copy()
     mag[(sim.t > 30) & (sim.t < 90)] = np.nan
@@ -161,7 +163,7 @@ def test_heading_recovers_after_a_long_gap_with_a_drifting_gyroscope(hand):
     # mutation: without the recovery only the samples that slip through the gate pull the
     # heading back, with the filter's slow time constant
     slow = _after_a_gap(sim, mr, recover=False)
-    assert slow[(sim.t > 100) & (sim.t < 101)].min() > 1.2
+    assert slow[(sim.t > 100) & (sim.t < 101)].min() > 1.2   # measured 24.8
 
 
 def test_the_smoother_fills_a_disturbance_from_both_sides(hand):

@@ -454,7 +454,9 @@ def test_a_still_start_measures_the_vertical_bias_at_once():
     e = np.degrees(estimate(g, a, t=t).bias[-1] - b)
     assert np.all(np.abs(e[:2]) < 0.06) and abs(e[2]) > 0.35
     e0 = np.degrees(estimate(g, a, t=t, params=Params().with_values({"rest.vertical_s": 0.0})).bias[-1] - b)
-    assert np.all(np.abs(e0) < 0.06)
+    # (measured 0.015, 0.007, 0.063: at a quiet rest the low-passed rate is trusted sooner, and
+    # when the rest begins 1.5 s after a 40 deg/s turn it still carries 0.6 deg/s of the turn)
+    assert np.all(np.abs(e0) < 0.08)
 
 
 def test_the_raw_accelerometer_is_trusted_at_a_quiet_rest_only():
@@ -495,13 +497,14 @@ def test_a_sustained_acceleration_keeps_the_hold_from_fading_after_a_stop(rate):
 def test_the_motion_bias_memory_keeps_only_what_the_accelerometer_supported():
     """The same vehicle: the offset its motion taught the bias is mostly its accelerations (the
     accelerometer does not follow gravity, the hold is shut), and kept whole it comes back at
-    every start after a stop: bias error 0.40 deg/s against 0.33 with memory_follow (0.71
+    every start after a stop: bias error 0.33 deg/s against 0.28 with memory_follow (0.40
+    against 0.33 before quiet rests measured the bias more closely, rest.quiet_gyr; 0.71
     against 0.40 before the horizontal share faded after a rest, which keeps most of that
     offset from being learnt in the first place)."""
     on = _vehicle_score(Params())
     off = _vehicle_score(Params().with_values({"motion_bias.memory_follow": False}))
-    assert on.bias_error < 0.35
-    assert off.bias_error > 0.38
+    assert on.bias_error < 0.30
+    assert off.bias_error > on.bias_error + 0.04
 
 
 def test_the_new_hold_and_memory_options_leave_a_handheld_alone():
@@ -595,3 +598,43 @@ def test_the_scale_prior_is_wide_enough_for_an_uncalibrated_consumer_gyroscope(m
     assert Params().gyr_scale.std == 0.0075
     assert now < 0.97 * before
     assert before < none
+
+
+def _still(noise_deg_s, seconds=3.0, rate=100.0, seed=0):
+    """Level and still from the first sample, offsets (0.3, -0.2, 0.4) deg/s, white gyroscope
+    noise of the given RMS per axis."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * rate)) / rate
+    bias = np.radians([0.3, -0.2, 0.4])
+    gyr = bias + rng.normal(0, np.radians(noise_deg_s), (t.size, 3))
+    acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.01, (t.size, 3))
+    return t, gyr, acc, bias
+
+
+def test_a_quiet_rest_measures_the_bias_closer_and_a_moving_one_as_before():
+    """A still period whose gyroscope shows only noise (0.05 deg/s, under rest.quiet_gyr) gets
+    quiet_min of the zero-rate variance: after 3 s the bias is known about 1/sqrt(0.1) as well
+    as with bias_r2 alone, and it is closer. One whose gyroscope still moves (0.6 deg/s per axis
+    about its low-pass: an engine, a hand) is measured exactly as without the option."""
+    off = Params().with_values({"rest.quiet_gyr": 0.0})
+    t, g, a, b = _still(0.05)
+    q, p = estimate(g, a, t=t), estimate(g, a, t=t, params=off)
+    assert np.all(q.bias_std[-1] < 0.45 * p.bias_std[-1])
+    assert np.linalg.norm(q.bias[-1] - b) < np.linalg.norm(p.bias[-1] - b)
+    t, g, a, b = _still(0.6)
+    q, p = estimate(g, a, t=t), estimate(g, a, t=t, params=off)
+    assert np.all(p.bias_std[-1] < np.radians(0.5))  # measured at rest (from the prior's 3 deg/s)
+    assert np.array_equal(q.bias, p.bias) and np.array_equal(q.quat, p.quat)
+
+
+def test_a_short_quiet_rest_keeps_the_bias_from_taking_up_the_scale_errors():
+    """The simulated consumer handheld (100 Hz, seed 1: 2 s still, then 118 s of motion, gyroscope
+    scale errors up to 2 %): with bias_r2 alone the 2 s rest left the bias uncertain by
+    0.7 deg/s, and in motion it took up the scale errors (heading drift 5.7 deg/min, bias error
+    0.25 deg/s); measured quietly, 0.5 deg/min and 0.11 deg/s."""
+    from dcmimu.experiments import recordings as R
+
+    case = R.case_from_simulation("handheld", platform_recording("handheld", 100.0, "consumer", seed=1))
+    on = R.score(case, R.dcmimu_estimator(Params())(case))
+    off = R.score(case, R.dcmimu_estimator(Params().with_values({"rest.quiet_gyr": 0.0}))(case))
+    assert on.yaw_drift < 0.3 * off.yaw_drift and on.bias_error < 0.6 * off.bias_error

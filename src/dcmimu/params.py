@@ -218,6 +218,20 @@ class Rest(_Group):
         turn can have begun there), so a recording that begins at rest learns it at once. The
         components across c are checked by ``acc_drift`` (a turn about a horizontal axis moves
         the accelerometer) and are measured from the start of rest.
+    quiet_gyr : float
+        Rad/s (default 0.5 °/s; 0 = off, ``bias_r2`` always). ``bias_r2`` is the variance of a
+        still period in which the gyroscope still moves: a vehicle standing with its engine on,
+        a hand, a robot that drives straight, where the low-passed rate is off the bias by
+        what the sensor still does. Where the gyroscope's deviation about its low-pass (RMS, the
+        rest detector's) is below ``quiet_gyr``, the sensor does nothing but noise, and the
+        variance is ``bias_r2`` · (deviation / ``quiet_gyr``)², down to ``quiet_min`` ·
+        ``bias_r2``. With ``bias_r2`` alone, a 2 s rest left the bias uncertain by 0.7 °/s, and
+        in the motion after it the bias took up the gyroscope's scale errors: 6.1 → 2.4 °/min of
+        heading drift on the simulated consumer handhelds (other draws, ``benchmarks/platforms.py
+        --seeds 1,2,3``), and the vehicles, whose first straight passes for a rest, gained too.
+    quiet_min : float
+        The smallest fraction of ``bias_r2`` that a quiet rest gets, in (0, 1] (default 0.1:
+        the bias known to 0.18 °/s after 1 s of rest and 0.06 °/s after 10 s).
     """
 
     gyr_thresh: float = math.radians(2.0)
@@ -234,12 +248,16 @@ class Rest(_Group):
     acc_r2: float = 0.01
     quiet_acc: float = 0.2
     vertical_s: float = 8.0
+    quiet_gyr: float = math.radians(0.5)
+    quiet_min: float = 0.1
 
     SWITCH: ClassVar[str] = "gyr_thresh"
     OFF: ClassVar[dict] = dict(gyr_thresh=0.0)
-    POSITIVE: ClassVar[tuple] = ("gyr_thresh", "bias_r2", "lowpass_s")
+    POSITIVE: ClassVar[tuple] = ("gyr_thresh", "bias_r2", "lowpass_s", "quiet_min")
     NON_NEGATIVE: ClassVar[tuple] = ("acc_thresh", "min_s", "gate", "rate_tol", "gate_bias_max", "acc_drift",
-                                     "drift_per_vibration", "drift_noise", "acc_r2", "quiet_acc", "vertical_s")
+                                     "drift_per_vibration", "drift_noise", "acc_r2", "quiet_acc", "vertical_s",
+                                     "quiet_gyr")
+    RANGES: ClassVar[dict] = {"quiet_min": (0.0, 1.0)}
 
 
 @dataclass(frozen=True)

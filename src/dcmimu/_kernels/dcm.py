@@ -899,9 +899,14 @@ def _start_from_mean(st, cfg):
 
 @njit(**_STAGE)
 def _zero_rate_update(st, cfg, nine, h):
-    """Stage 9: at rest the low-passed gyroscope measures the bias, H = [0 I (0)]."""
+    """Stage 9: at rest the low-passed gyroscope measures the bias, H = [0 I (0)], with the
+    variance REST_BIAS_R2 (per second with DENSITY), shrunk where the gyroscope is quiet
+    (deviation² DEV below REST_QUIET_GYR2: by DEV / REST_QUIET_GYR2, to REST_QUIET_MIN)."""
     st[I_RESTSEEN] = 1.0
     rb = cfg[C_REST_BIAS_R2] / h if cfg[C_DENSITY] != 0.0 else cfg[C_REST_BIAS_R2]
+    q2 = cfg[C_REST_QUIET_GYR2]
+    if q2 > 0.0:  # a quiet gyroscope: the still period is still, and the low-pass measures the bias
+        rb *= min(1.0, max(cfg[C_REST_QUIET_MIN], st[I_DEV] / q2))
     y0 = st[I_GLP] - st[I_B]
     y1 = st[I_GLP + 1] - st[I_B + 1]
     y2 = st[I_GLP + 2] - st[I_B + 2]

@@ -139,6 +139,9 @@ CONFIG = (
                                             "stays under this, m/s^2"),
     ("REST_VERTICAL_S", "rest.vertical_s", VALUE, "still time before the zero-rate update measures the bias along c "
                                                   "(about the vertical), s; 0 = from the start of rest"),
+    ("REST_QUIET_GYR2", "rest.quiet_gyr", SQUARE, "gyroscope deviation (squared, (rad/s)^2) below which the zero-rate "
+                                                 "variance shrinks with it; 0 = off"),
+    ("REST_QUIET_MIN", "rest.quiet_min", VALUE, "the least fraction of REST_BIAS_R2 a quiet rest gets"),
     ("MOTION_BIAS_VAR", "motion_bias.std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
     ("MEMORY_S", "motion_bias.memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
     ("MEMORY_FOLLOW", "motion_bias.memory_follow", FLAG, "1 = the offset kept as far as the bias hold is open"),
