@@ -512,7 +512,8 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
 
 
 def _smooth_method(smooth) -> str:
-    if smooth is True or smooth is False or isinstance(smooth, (bool, np.bool_)):
+    """The smoother method that ``estimate(..., smooth=...)`` asks for (unused when False)."""
+    if isinstance(smooth, (bool, np.bool_)):
         return SMOOTHERS[0]
     if isinstance(smooth, str) and smooth in SMOOTHERS:
         return smooth
@@ -579,6 +580,8 @@ def _full_cov(st: np.ndarray, cfg: np.ndarray) -> np.ndarray:
 
 #: Smoother methods of ``estimate(..., smooth=...)``: True means the first.
 SMOOTHERS = ("two-filter", "rts")
+
+
 def _smooth(st, cfg, params, g, a, h, cov, progress, method="two-filter") -> Result:
     """Forward filter with recorded predictions, then the RTS backward pass (over all the
     filter's states, scale errors included); with ``method="two-filter"`` the DCM vector is then
@@ -634,9 +637,10 @@ def _two_filter(params, g, a, h, xs, pd, progress, done) -> np.ndarray:
     combined per sample by their covariances (:func:`fuse_two`).
 
     The forward pass starts from the RTS pass's c at the first sample, the backward one from the
-    forward pass's c at the last (both with their variances), not from the accelerometer: started cold where a simulated industrial handheld's recording ends
-    in motion, the reversed pass was 1.5° off in its first second and 0.8° over its first 10 s
-    (0.06° once warm)."""
+    forward pass's c at the last (both with their variances), not from the accelerometer:
+    started cold where a simulated industrial handheld's recording ends in motion, the
+    reversed pass was 1.5° off in its first second and 0.8° over its first 10 s (0.06° once
+    warm)."""
     n = g.shape[0]
     k = xs[:, 6:9] if xs.shape[1] == 9 else 0.0
     rate = (1.0 - k) * (g - xs[:, 3:6])  # NaN rows stay NaN: skipped in both passes
