@@ -215,3 +215,16 @@ def test_smoother_holds_the_vertical_bias_where_the_filter_held_it():
     on = R.score(case, R.dcmimu_estimator(Params())(case))
     sm = R.score(case, R.dcmimu_estimator(Params(), smooth=True)(case))
     assert sm.yaw_change < 1.5 * on.yaw_change and sm.inclination <= on.inclination
+
+
+def test_smoother_chunks_do_not_change_results_and_progress_runs_to_the_end(sim, monkeypatch):
+    import dcmimu.filter as fm
+
+    g, a, t = sim.gyr[:2500], sim.acc[:2500], sim.t[:2500]
+    full = estimate(g, a, t=t, smooth=True)
+    monkeypatch.setattr(fm, "CHUNK", 333)
+    calls = []
+    chunked = estimate(g, a, t=t, smooth=True, progress=lambda d, n: calls.append((d, n)))
+    assert np.array_equal(full.quat, chunked.quat) and np.array_equal(full.bias, chunked.bias)
+    done = [d for d, _ in calls]
+    assert done == sorted(done) and calls[-1] == (2500, 2500) and all(n == 2500 for _, n in calls)
