@@ -2,7 +2,8 @@
 
     python benchmarks/speed.py [--repeat 7]
 
-Prints µs per sample (best of --repeat runs) on a BROAD trial when ../shared is present,
+Prints µs per sample (best of --repeat runs; the smoothers and offline VQF best of half as
+many) on a BROAD trial when ../shared is present,
 else on the shipped sample tiled to the same length, through the kernels the package uses
 (the ahead-of-time build when it is current, else numba's JIT); and the time a new process
 takes to its first result: as installed with an empty numba cache, through the JIT with an
@@ -123,6 +124,19 @@ def main() -> None:
     except ImportError:
         VQF = None
         rows.append(("vqf (pip install vqf) not installed", float("nan")))
+    # offline: the smoother (two-filter, and its RTS pass alone) against offline VQF
+    for label, method in (("dcmimu.estimate, smooth=True (two-filter)", True),
+                          ("dcmimu.estimate, smooth=\"rts\" (the RTS pass alone)", "rts")):
+        t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, smooth=method), max(1, args.repeat // 2))
+        rows.append((label, t / n * 1e6))
+    try:
+        from vqf import offlineVQF
+
+        g64, a64 = np.ascontiguousarray(gyr, dtype=np.float64), np.ascontiguousarray(acc, dtype=np.float64)
+        t = best(lambda: offlineVQF(g64, a64, None, 1.0 / rate), max(1, args.repeat // 2))
+        rows.append(("vqf.offlineVQF", t / n * 1e6))
+    except ImportError:
+        pass
     t = best(lambda: dcmimu.estimate(gyr, acc, rate=rate, mag=mag), args.repeat)
     rows.append(("dcmimu.estimate, Params(), with mag (9D)", t / n * 1e6))
     if VQF is not None:

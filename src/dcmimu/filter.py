@@ -715,36 +715,19 @@ def fuse_two(c1: np.ndarray, P1: np.ndarray, c2: np.ndarray, P2: np.ndarray) -> 
     Returns
     -------
     (n, 3) ndarray
-        Unit vectors. Where the two point apart (u undefined), c1.
+        Unit vectors. Where the two point apart (u undefined), c1; a covariance that is not
+        positive definite across the vector gives its estimate no weight.
     """
-    u = c1 + c2
-    nu = np.linalg.norm(u, axis=1)
-    bad = ~(nu > 1e-9)
-    u = np.where(bad[:, None], c1, u / np.where(bad, 1.0, nu)[:, None])
-    ref = np.where((np.abs(u[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    e1 = ref - np.sum(ref * u, axis=1)[:, None] * u
-    e1 /= np.linalg.norm(e1, axis=1)[:, None]
-    E = np.stack([e1, np.cross(u, e1)], axis=2)  # (n, 3, 2)
-
-    def info(c, P):
-        S = np.einsum("nji,njk,nkl->nil", E, P, E)
-        det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
-        J = np.stack([np.stack([S[:, 1, 1], -S[:, 0, 1]], 1), np.stack([-S[:, 1, 0], S[:, 0, 0]], 1)], 1)
-        J /= np.where(det > 0.0, det, np.inf)[:, None, None]  # a degenerate covariance: no weight
-        return J, np.einsum("nij,ni->nj", E, c)
-
-    J1, x1 = info(c1, P1)
-    J2, x2 = info(c2, P2)
-    Js = J1 + J2
-    rhs = np.einsum("nij,nj->ni", J1, x1) + np.einsum("nij,nj->ni", J2, x2)
-    det = Js[:, 0, 0] * Js[:, 1, 1] - Js[:, 0, 1] * Js[:, 1, 0]
-    ok = det > 0.0
-    d = np.where(ok, det, 1.0)
-    x = np.stack([(Js[:, 1, 1] * rhs[:, 0] - Js[:, 0, 1] * rhs[:, 1]) / d,
-                  (Js[:, 0, 0] * rhs[:, 1] - Js[:, 1, 0] * rhs[:, 0]) / d], axis=1)
-    c = u + np.einsum("nij,nj->ni", E, x)
-    c /= np.linalg.norm(c, axis=1)[:, None]
-    return np.where((ok & ~bad)[:, None], c, c1)
+    arrays = []
+    for name, x, shape in (("c1", c1, (3,)), ("P1", P1, (3, 3)), ("c2", c2, (3,)), ("P2", P2, (3, 3))):
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        if x.shape[1:] != shape or x.shape[0] != np.shape(c1)[0]:
+            raise InputError(f"fuse_two: {name} must have shape (n, {', '.join(map(str, shape))}) with n rows "
+                             f"like c1, got {x.shape}")
+        arrays.append(x)
+    out = np.empty_like(arrays[0])
+    _sm_fuse(*arrays, out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -810,6 +793,7 @@ _quats = _native(_k.quats)
 _sm_forward = _native(_sm.forward)
 _sm_backward = _native(_sm.backward)
 _sm_yaw_pass = _native(_sm.yaw_pass)
+_sm_fuse = _native(_sm.fuse)
 _hk_stream_update = _native(_hk.stream_update)
 _hk_step = _native(_hk.step)
 _hk_absolute = _native(_hk.absolute)

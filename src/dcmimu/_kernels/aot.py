@@ -47,6 +47,7 @@ EXPORTS: tuple[tuple[str, str, str], ...] = (
     ("smoother", "forward", f"void({_V},{_V},{_M},{_M},{_V},{_M},{_M},{_M},{_M},{_M},{_V},{_S})"),
     ("smoother", "backward", f"void({_M},{_M},{_M},{_M},{_M},{_V},f8,{_S},{_M},{_M},{_T})"),
     ("smoother", "yaw_pass", f"void({_M},{_M},{_V},{_S},{_M})"),
+    ("smoother", "fuse", f"void({_M},{_T},{_M},{_T},{_M})"),
     ("baselines", "madgwick_run", f"void({_V},{_M},{_M},{_V},f8,{_M},{_S})"),
     ("baselines", "mahony_run", f"void({_V},{_V},{_M},{_M},{_V},f8,f8,{_M},{_M},{_S})"),
 )

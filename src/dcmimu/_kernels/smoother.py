@@ -202,3 +202,76 @@ def yaw_pass(xs, gyr, dt, status, out_cs):
                 st[_k.I_SY] = R21 / nr
         out_cs[k, 0] = st[_k.I_CY]
         out_cs[k, 1] = st[_k.I_SY]
+
+
+@njit(**_NB)
+def fuse(c1, P1, c2, P2, out):
+    """Combine two estimates of a unit vector per row by their covariances (see
+    :func:`dcmimu.filter.fuse_two`): c1, c2 (n,3), P1, P2 (n,3,3), the result into out (n,3)."""
+    n = c1.shape[0]
+    for k in range(n):
+        u0 = c1[k, 0] + c2[k, 0]
+        u1 = c1[k, 1] + c2[k, 1]
+        u2 = c1[k, 2] + c2[k, 2]
+        nu = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        if not nu > 1e-9:  # the two point apart: no mean to fuse about
+            out[k, 0] = c1[k, 0]
+            out[k, 1] = c1[k, 1]
+            out[k, 2] = c1[k, 2]
+            continue
+        u0 /= nu
+        u1 /= nu
+        u2 /= nu
+        # a basis (e, f) of the plane tangent to u
+        r0, r1 = (1.0, 0.0) if abs(u0) < 0.9 else (0.0, 1.0)
+        d = r0 * u0 + r1 * u1
+        e0 = r0 - d * u0
+        e1 = r1 - d * u1
+        e2 = -d * u2
+        ne = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        e0 /= ne
+        e1 /= ne
+        e2 /= ne
+        f0 = u1 * e2 - u2 * e1
+        f1 = u2 * e0 - u0 * e2
+        f2 = u0 * e1 - u1 * e0
+        J = np.zeros(3)  # information (j00, j01, j11), summed
+        R = np.zeros(2)  # information times the tangent coordinates, summed
+        for c, P in ((c1, P1), (c2, P2)):
+            pe0 = P[k, 0, 0] * e0 + P[k, 0, 1] * e1 + P[k, 0, 2] * e2
+            pe1 = P[k, 1, 0] * e0 + P[k, 1, 1] * e1 + P[k, 1, 2] * e2
+            pe2 = P[k, 2, 0] * e0 + P[k, 2, 1] * e1 + P[k, 2, 2] * e2
+            pf0 = P[k, 0, 0] * f0 + P[k, 0, 1] * f1 + P[k, 0, 2] * f2
+            pf1 = P[k, 1, 0] * f0 + P[k, 1, 1] * f1 + P[k, 1, 2] * f2
+            pf2 = P[k, 2, 0] * f0 + P[k, 2, 1] * f1 + P[k, 2, 2] * f2
+            s00 = e0 * pe0 + e1 * pe1 + e2 * pe2
+            s01 = 0.5 * (e0 * pf0 + e1 * pf1 + e2 * pf2 + f0 * pe0 + f1 * pe1 + f2 * pe2)
+            s11 = f0 * pf0 + f1 * pf1 + f2 * pf2
+            det = s00 * s11 - s01 * s01
+            if not det > 0.0:  # a degenerate covariance: no weight
+                continue
+            j00 = s11 / det
+            j01 = -s01 / det
+            j11 = s00 / det
+            x0 = e0 * c[k, 0] + e1 * c[k, 1] + e2 * c[k, 2]
+            x1 = f0 * c[k, 0] + f1 * c[k, 1] + f2 * c[k, 2]
+            J[0] += j00
+            J[1] += j01
+            J[2] += j11
+            R[0] += j00 * x0 + j01 * x1
+            R[1] += j01 * x0 + j11 * x1
+        det = J[0] * J[2] - J[1] * J[1]
+        if not det > 0.0:
+            out[k, 0] = c1[k, 0]
+            out[k, 1] = c1[k, 1]
+            out[k, 2] = c1[k, 2]
+            continue
+        z0 = (J[2] * R[0] - J[1] * R[1]) / det
+        z1 = (J[0] * R[1] - J[1] * R[0]) / det
+        w0 = u0 + z0 * e0 + z1 * f0
+        w1 = u1 + z0 * e1 + z1 * f1
+        w2 = u2 + z0 * e2 + z1 * f2
+        nw = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        out[k, 0] = w0 / nw
+        out[k, 1] = w1 / nw
+        out[k, 2] = w2 / nw
