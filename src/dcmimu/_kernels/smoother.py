@@ -87,6 +87,15 @@ def backward(xm, Pm, Fr, xp, Pp, hf, hz, status, xs, Ps_diag, Ps_out):
     Pk = np.empty((N, N))
     Pn = np.empty((N, N))
     F = np.eye(N)
+    FP = np.empty((N, N))
+    CT = np.empty((N, N))
+    C = np.empty((N, N))
+    Lc = np.empty((N, N))
+    D = np.empty((N, N))
+    T1 = np.empty((N, N))
+    T2 = np.empty((N, N))
+    d = np.empty(N)
+    x = np.empty(N)
     _full(Pp[n - 1], Ps)
     for i in range(N):
         xs[n - 1, i] = xp[n - 1, i]
@@ -126,16 +135,36 @@ def backward(xm, Pm, Fr, xp, Pp, hf, hz, status, xs, Ps_diag, Ps_out):
                 for j in range(3):
                     F[i, 6 + j] = F[i, 3 + j] * f[12 + j]
         # C = Pk F^T Pn^-1  <=>  C^T = Pn^-1 (F Pk)
-        C = np.ascontiguousarray(_solve(Pn, F @ Pk).T)
-        d = xs[k + 1] - xm[k + 1]
-        x = xp[k] + C @ d
+        _matmul(F, Pk, FP)
+        if _chol_solve(Pn, FP, CT, Lc):
+            for i in range(N):
+                for j in range(N):
+                    C[i, j] = CT[j, i]
+        else:
+            C[:, :] = np.ascontiguousarray(_solve(Pn, FP).T)
+        for i in range(N):
+            d[i] = xs[k + 1, i] - xm[k + 1, i]
+        for i in range(N):
+            acc = xp[k, i]
+            for j in range(N):
+                acc += C[i, j] * d[j]
+            x[i] = acc
         L = math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
         for i in range(3):
             x[i] /= L
         if hf[k] > 0.0:
             _hold(x, xp[k], hf[k], hz)
-        Ps = Pk + C @ (Ps - Pn) @ C.T
-        Ps = 0.5 * (Ps + Ps.T)
+        # Ps = Pk + C (Ps - Pn) C^T, symmetrised
+        for i in range(N):
+            for j in range(N):
+                D[i, j] = Ps[i, j] - Pn[i, j]
+        _matmul(C, D, T1)
+        _matmul_bt(T1, C, T2)
+        for i in range(N):
+            for j in range(i, N):
+                v = Pk[i, j] + 0.5 * (T2[i, j] + T2[j, i])
+                Ps[i, j] = v
+                Ps[j, i] = v
         for i in range(N):
             xs[k, i] = x[i]
             Ps_diag[k, i] = Ps[i, i]
@@ -155,6 +184,62 @@ def _hold(x, xf, f, hz):
     x[5] -= f * b2
     for i in range(6, x.shape[0]):
         x[i] -= f * (x[i] - xf[i])
+
+
+@njit(**_NB)
+def _matmul(A, B, out):
+    """out = A B (square, same size)."""
+    N = A.shape[0]
+    for i in range(N):
+        for j in range(N):
+            acc = 0.0
+            for m in range(N):
+                acc += A[i, m] * B[m, j]
+            out[i, j] = acc
+
+
+@njit(**_NB)
+def _matmul_bt(A, B, out):
+    """out = A B^T (square, same size)."""
+    N = A.shape[0]
+    for i in range(N):
+        for j in range(N):
+            acc = 0.0
+            for m in range(N):
+                acc += A[i, m] * B[j, m]
+            out[i, j] = acc
+
+
+@njit(**_NB)
+def _chol_solve(A, B, X, L):
+    """X = A^-1 B through the Cholesky factor L of the symmetric A; False (X untouched) when A
+    is not positive definite."""
+    N = A.shape[0]
+    for j in range(N):
+        s = A[j, j]
+        for m in range(j):
+            s -= L[j, m] * L[j, m]
+        if not s > 0.0:
+            return False
+        ljj = math.sqrt(s)
+        L[j, j] = ljj
+        for i in range(j + 1, N):
+            t = A[i, j]
+            for m in range(j):
+                t -= L[i, m] * L[j, m]
+            L[i, j] = t / ljj
+    for col in range(B.shape[1]):
+        for i in range(N):  # L y = b
+            t = B[i, col]
+            for m in range(i):
+                t -= L[i, m] * X[m, col]
+            X[i, col] = t / L[i, i]
+        for i in range(N - 1, -1, -1):  # L^T x = y
+            t = X[i, col]
+            for m in range(i + 1, N):
+                t -= L[m, i] * X[m, col]
+            X[i, col] = t / L[i, i]
+    return True
 
 
 @njit(**_NB)
