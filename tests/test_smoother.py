@@ -228,3 +228,17 @@ def test_smoother_chunks_do_not_change_results_and_progress_runs_to_the_end(sim,
     assert np.array_equal(full.quat, chunked.quat) and np.array_equal(full.bias, chunked.bias)
     done = [d for d, _ in calls]
     assert done == sorted(done) and calls[-1] == (2500, 2500) and all(n == 2500 for _, n in calls)
+
+
+def test_a_state_without_uncertainty_takes_the_pseudo_inverse_path(sim):
+    """With the bias known exactly (no prior variance, no noise, no rest update) P⁻ is singular:
+    the Cholesky solve refuses it, the pseudo-inverse takes over, and the bias stays put."""
+    from dcmimu._kernels.smoother import _chol_solve
+
+    X, L = np.empty((3, 3)), np.empty((3, 3))
+    assert not _chol_solve(np.diag([1.0, 0.0, 2.0]), np.eye(3), X, L)
+    assert _chol_solve(np.diag([1.0, 4.0, 2.0]), np.eye(3), X, L) and np.allclose(X, np.diag([1, 0.25, 0.5]))
+    p = Params(p_bias2_init=0.0, q_bias2=0.0, rest=None, motion_bias=None, gyr_scale=None)
+    for method in ("rts", "two-filter"):
+        r = estimate(sim.gyr[:2000], sim.acc[:2000], t=sim.t[:2000], params=p, smooth=method)
+        assert np.isfinite(r.quat).all() and np.array_equal(r.bias, np.zeros_like(r.bias))
