@@ -159,7 +159,7 @@ def backward(xm, Pm, Fr, xp, Pp, hf, hz, status, xs, Ps_diag, Ps_out):
             for j in range(N):
                 D[i, j] = Ps[i, j] - Pn[i, j]
         _matmul(C, D, T1)
-        _matmul_bt(T1, C, T2)
+        _matmul(T1, C.T, T2)
         for i in range(N):
             for j in range(i, N):
                 v = Pk[i, j] + 0.5 * (T2[i, j] + T2[j, i])
@@ -188,25 +188,13 @@ def _hold(x, xf, f, hz):
 
 @njit(**_NB)
 def _matmul(A, B, out):
-    """out = A B (square, same size)."""
+    """out = A B (square, same size; B may be a transposed view)."""
     N = A.shape[0]
     for i in range(N):
         for j in range(N):
             acc = 0.0
             for m in range(N):
                 acc += A[i, m] * B[m, j]
-            out[i, j] = acc
-
-
-@njit(**_NB)
-def _matmul_bt(A, B, out):
-    """out = A B^T (square, same size)."""
-    N = A.shape[0]
-    for i in range(N):
-        for j in range(N):
-            acc = 0.0
-            for m in range(N):
-                acc += A[i, m] * B[j, m]
             out[i, j] = acc
 
 
