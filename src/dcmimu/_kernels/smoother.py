@@ -14,6 +14,10 @@ smoothed c (the "row" method), because the published yaw has no state to smooth.
 Where the forward filter held the bias (its bias hold), the smoothed correction of the bias is
 held alike (:func:`_hold`), so that the backward pass does not learn from the future what the
 forward pass refused to learn from the past.
+The recursion solves with P⁻_{k+1} through its Cholesky factor (the pseudo-inverse where it is
+singular). :func:`fuse` is the two-filter stage's last step (``estimate(..., smooth=True)``;
+the passes themselves are the filter's own batch loop): two unit vectors combined per sample
+by their covariances.
 Memory: 67 float64 per sample for the forward records (148 with the scale-error states).
 """
 
