@@ -139,7 +139,16 @@ def backward(xm, Pm, Fr, xp, Pp, hf, hz, status, xs, Ps_diag, Ps_out):
                 for j in range(3):
                     F[i, 6 + j] = F[i, 3 + j] * f[12 + j]
         # C = Pk F^T Pn^-1  <=>  C^T = Pn^-1 (F Pk)
-        _matmul(F, Pk, FP)
+        # F P⁺: F is the identity below its first three rows
+        for i in range(3):
+            for j in range(N):
+                acc = 0.0
+                for m in range(N):
+                    acc += F[i, m] * Pk[m, j]
+                FP[i, j] = acc
+        for i in range(3, N):
+            for j in range(N):
+                FP[i, j] = Pk[i, j]
         if _chol_solve(Pn, FP, CT, Lc):
             for i in range(N):
                 for j in range(N):
