@@ -680,22 +680,8 @@ def _reversed(g, a, h):
 def _tilt_pass(params, g, a, h):
     """c (n, 3) and its covariance (n, 3, 3) from a run of the filter with ``init="params"``."""
     _, cfg = _config(params, "params")
-    st = _initial_state(params)
-    n = g.shape[0]
-    c = np.empty((n, 3))
-    Pc = np.empty((n, 3, 3))
-    m = min(n, CHUNK)
-    out_x, out_pd, out_cs, out_a = _blocks(m, (6, 3, 2, 3))
-    out_P = np.empty((m, 6, 6))
-    status = np.empty(m, dtype=np.int8)
-    for s in range(0, n, CHUNK):
-        e = min(n, s + CHUNK)
-        L = e - s
-        _run_batch(st, cfg, g[s:e], a[s:e], h[s:e], out_x[:L], out_pd[:L], out_cs[:L], out_a[:L], out_P[:L],
-                   status[:L])
-        c[s:e] = out_x[:L, :3]
-        Pc[s:e] = out_P[:L, :3, :3]
-    return c, Pc
+    res = _forward(_initial_state(params), cfg, params, g, a, h, True, None, None)
+    return res.dcm, res.cov[:, :3, :3]
 
 
 def fuse_two(c1: np.ndarray, P1: np.ndarray, c2: np.ndarray, P2: np.ndarray) -> np.ndarray:

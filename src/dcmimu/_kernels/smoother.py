@@ -321,39 +321,21 @@ def fuse(c1, P1, c2, P2, out):
         f0 = u1 * e2 - u2 * e1
         f1 = u2 * e0 - u0 * e2
         f2 = u0 * e1 - u1 * e0
-        J = np.zeros(3)  # information (j00, j01, j11), summed
-        R = np.zeros(2)  # information times the tangent coordinates, summed
-        for c, P in ((c1, P1), (c2, P2)):
-            pe0 = P[k, 0, 0] * e0 + P[k, 0, 1] * e1 + P[k, 0, 2] * e2
-            pe1 = P[k, 1, 0] * e0 + P[k, 1, 1] * e1 + P[k, 1, 2] * e2
-            pe2 = P[k, 2, 0] * e0 + P[k, 2, 1] * e1 + P[k, 2, 2] * e2
-            pf0 = P[k, 0, 0] * f0 + P[k, 0, 1] * f1 + P[k, 0, 2] * f2
-            pf1 = P[k, 1, 0] * f0 + P[k, 1, 1] * f1 + P[k, 1, 2] * f2
-            pf2 = P[k, 2, 0] * f0 + P[k, 2, 1] * f1 + P[k, 2, 2] * f2
-            s00 = e0 * pe0 + e1 * pe1 + e2 * pe2
-            s01 = 0.5 * (e0 * pf0 + e1 * pf1 + e2 * pf2 + f0 * pe0 + f1 * pe1 + f2 * pe2)
-            s11 = f0 * pf0 + f1 * pf1 + f2 * pf2
-            det = s00 * s11 - s01 * s01
-            if not det > 0.0:  # a degenerate covariance: no weight
-                continue
-            j00 = s11 / det
-            j01 = -s01 / det
-            j11 = s00 / det
-            x0 = e0 * c[k, 0] + e1 * c[k, 1] + e2 * c[k, 2]
-            x1 = f0 * c[k, 0] + f1 * c[k, 1] + f2 * c[k, 2]
-            J[0] += j00
-            J[1] += j01
-            J[2] += j11
-            R[0] += j00 * x0 + j01 * x1
-            R[1] += j01 * x0 + j11 * x1
-        det = J[0] * J[2] - J[1] * J[1]
+        a00, a01, a11, p0, p1 = _information(c1, P1, k, e0, e1, e2, f0, f1, f2)
+        b00, b01, b11, q0, q1 = _information(c2, P2, k, e0, e1, e2, f0, f1, f2)
+        J0 = a00 + b00  # the information (j00, j01, j11), summed
+        J1 = a01 + b01
+        J2 = a11 + b11
+        R0 = p0 + q0  # the information times the tangent coordinates, summed
+        R1 = p1 + q1
+        det = J0 * J2 - J1 * J1
         if not det > 0.0:
             out[k, 0] = c1[k, 0]
             out[k, 1] = c1[k, 1]
             out[k, 2] = c1[k, 2]
             continue
-        z0 = (J[2] * R[0] - J[1] * R[1]) / det
-        z1 = (J[0] * R[1] - J[1] * R[0]) / det
+        z0 = (J2 * R0 - J1 * R1) / det
+        z1 = (J0 * R1 - J1 * R0) / det
         w0 = u0 + z0 * e0 + z1 * f0
         w1 = u1 + z0 * e1 + z1 * f1
         w2 = u2 + z0 * e2 + z1 * f2
@@ -361,3 +343,27 @@ def fuse(c1, P1, c2, P2, out):
         out[k, 0] = w0 / nw
         out[k, 1] = w1 / nw
         out[k, 2] = w2 / nw
+
+
+@njit(**_NB)
+def _information(c, P, k, e0, e1, e2, f0, f1, f2):
+    """(j00, j01, j11, r0, r1): J = (Eᵀ P_k E)⁻¹ in the tangent basis E = (e, f) and J Eᵀ c_k;
+    all zero for a covariance that is not positive definite across the vector (no weight)."""
+    pe0 = P[k, 0, 0] * e0 + P[k, 0, 1] * e1 + P[k, 0, 2] * e2
+    pe1 = P[k, 1, 0] * e0 + P[k, 1, 1] * e1 + P[k, 1, 2] * e2
+    pe2 = P[k, 2, 0] * e0 + P[k, 2, 1] * e1 + P[k, 2, 2] * e2
+    pf0 = P[k, 0, 0] * f0 + P[k, 0, 1] * f1 + P[k, 0, 2] * f2
+    pf1 = P[k, 1, 0] * f0 + P[k, 1, 1] * f1 + P[k, 1, 2] * f2
+    pf2 = P[k, 2, 0] * f0 + P[k, 2, 1] * f1 + P[k, 2, 2] * f2
+    s00 = e0 * pe0 + e1 * pe1 + e2 * pe2
+    s01 = 0.5 * (e0 * pf0 + e1 * pf1 + e2 * pf2 + f0 * pe0 + f1 * pe1 + f2 * pe2)
+    s11 = f0 * pf0 + f1 * pf1 + f2 * pf2
+    det = s00 * s11 - s01 * s01
+    if not det > 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    j00 = s11 / det
+    j01 = -s01 / det
+    j11 = s00 / det
+    x0 = e0 * c[k, 0] + e1 * c[k, 1] + e2 * c[k, 2]
+    x1 = f0 * c[k, 0] + f1 * c[k, 1] + f2 * c[k, 2]
+    return j00, j01, j11, j00 * x0 + j01 * x1, j01 * x0 + j11 * x1
