@@ -729,8 +729,12 @@ class FilterState:
 
 
 def _yaw_of(st: np.ndarray) -> float:
-    """The relative yaw of a kernel state, rad (the state keeps its cosine and sine)."""
-    return math.atan2(st[_k.I_SY], st[_k.I_CY])
+    """The relative yaw of a kernel state, rad (the state keeps its cosine and sine).
+
+    NumPy's ``arctan2``, as the batch result uses: where NumPy has vector math (AVX-512),
+    ``math.atan2`` can differ from it in the last bit, and the streaming and batch paths are
+    meant to agree bit for bit."""
+    return float(np.arctan2(st[_k.I_SY], st[_k.I_CY]))
 
 
 def _state_from_raw(st: np.ndarray, cfg: np.ndarray, t_last: Optional[float] = None) -> FilterState:
@@ -954,12 +958,12 @@ class DCMIMU:
     def roll(self) -> float:
         """Roll, rad."""
         c = self._st[_k.I_C:_k.I_C + 3]
-        return math.atan2(c[1], c[2])
+        return float(np.arctan2(c[1], c[2]))  # NumPy's, as the batch result (see _yaw_of)
 
     @property
     def pitch(self) -> float:
         """Pitch, rad."""
-        return math.asin(min(1.0, max(-1.0, -self._st[_k.I_C])))
+        return float(np.arcsin(min(1.0, max(-1.0, -self._st[_k.I_C]))))  # as the batch result
 
     @property
     def yaw(self) -> float:
