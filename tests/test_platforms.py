@@ -45,6 +45,12 @@ def test_vehicle_physics():
     assert tilt.max() < 6.0
     assert np.abs(tr.acc_nav[:, 2]).max() == 0.0
     assert tr.movement.all()
+    # the stop at 60 % of the run (speed zero from 91 to 96 s): the terrain's tilts follow the
+    # distance driven, so a vehicle that stands does not turn (they once followed the time, and
+    # the stop turned at 0.2-0.3 deg/s, which a filter's zero-rate update took for a bias)
+    stop = (tr.t > 91.5) & (tr.t < 95.5)
+    assert np.abs(tr.rate[stop]).max() < 1e-9 and np.abs(tr.acc_nav[stop]).max() < 1e-9
+    assert np.degrees(np.abs(tr.rate[(tr.t > 80.0) & (tr.t < 86.0), :2])).max() > 0.05  # tilting while it drives
 
 
 def test_multirotor_accelerometer_sees_thrust_not_gravity():

@@ -139,10 +139,16 @@ def _sines(rng, t: np.ndarray, n: int, amp: float, fmin: float, fmax: float) -> 
     return (a[None] * np.sin(2 * np.pi * fr[None] * t[:, None] + p[None])).sum(1)
 
 
+#: Speed, m/s, at which the vehicle's terrain tilts vary at 0.01-0.05 Hz (their wavelengths
+#: are 160-800 m).
+TERRAIN_SPEED = 8.0
+
+
 def ground_vehicle(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0: float = 9.8189) -> Truth:
     """A car or robot that drives from the first sample: speed 3–12 m/s, loops and
     figure-eights at 2–5 m/s² lateral acceleration, braking at 4 m/s², a 6 s stop at 60 % of
-    the run, suspension roll/pitch 0.5 °/(m/s²), terrain tilt up to ±2°."""
+    the run, suspension roll/pitch 0.5 °/(m/s²), terrain tilt up to ±2° along the path (it
+    changes as the vehicle drives, not while it stands)."""
     _check(rate, duration_s)
     rng = np.random.default_rng(seed)
     T = duration_s
@@ -164,10 +170,13 @@ def ground_vehicle(rate: float = 100.0, *, duration_s: float = 150.0, seed: int 
     a_long = np.gradient(v, tf)
     t = np.arange(int(round(T * rate))) / rate
     yaw_s, v_s, along_s, alat_s = (np.interp(t, tf, x) for x in (yaw, v, a_long, a_lat))
-    # terrain: slow tilts along the path; suspension: roll outward in a turn, nose down braking
-    f = rng.uniform(0.01, 0.05, (2, 3))
+    # terrain: slow tilts along the path (a function of the distance driven, so that a vehicle
+    # standing still does not turn: hills of 160-800 m, 0.01-0.05 Hz at 8 m/s); suspension:
+    # roll outward in a turn, nose down braking
+    f = rng.uniform(0.01, 0.05, (2, 3)) / TERRAIN_SPEED
     ph = rng.uniform(0, 2 * np.pi, (2, 3))
-    terrain = np.stack([(np.sin(2 * np.pi * f[i][:, None] * t[None] + ph[i][:, None]).sum(0)) for i in range(2)], 1)
+    dist = np.interp(t, tf, np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * h))))
+    terrain = np.stack([(np.sin(2 * np.pi * f[i][:, None] * dist[None] + ph[i][:, None]).sum(0)) for i in range(2)], 1)
     terrain *= 2.0 * _D / 3.0
     roll = terrain[:, 0] + 0.5 * _D * alat_s
     pitch = terrain[:, 1] - 0.5 * _D * along_s
