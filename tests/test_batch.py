@@ -60,6 +60,12 @@ def test_pool_and_single_process_agree_and_match_run(files, tmp_path):
     row = a[2]
     assert row["samples"] == 2000 and abs(row["rate_hz"] - 100) < 5 and row["jitter"] > 0.05
     assert row["inclination_deg"] < 1.0
+    import dcmimu
+    from dcmimu.io import read
+
+    rec = read(paths[2])
+    last = np.degrees(dcmimu.estimate(rec.gyr, rec.acc, **rec.timing()).bias[-1])
+    assert np.allclose([row["bias_x_dps"], row["bias_y_dps"], row["bias_z_dps"]], last, atol=1e-5)
     text = (tmp_path / "a" / "summary.csv").read_text()
     assert text.startswith("file,output,status") and text.count("\n") == 6
 

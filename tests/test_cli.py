@@ -43,6 +43,36 @@ def test_run_units_options_and_warning(runner, tmp_path):
     assert r.exit_code == 0 and "warning" not in r.output
 
 
+def test_run_summary_says_what_it_read_and_the_bias_it_found(runner, tmp_path):
+    """The summary names the file with the units it took (from the header, or assumed), the
+    rate, and the bias at the end in the output frame's body axes (FRD for ned: y, z flip)."""
+    import dcmimu
+
+    bias = np.radians([1.0, -2.0, 0.5])
+    gyr, acc, dt, _ = synthetic_motion(n=4000, seed=21, bias=tuple(bias))
+    t = np.cumsum(dt)
+    plain = tmp_path / "plain.csv"
+    np.savetxt(plain, np.column_stack([t, gyr, acc]), delimiter=",", header="time,gx,gy,gz,ax,ay,az", comments="")
+    r = runner.invoke(main, ["run", str(plain)])
+    assert r.exit_code == 0, r.output
+    assert "read " in r.output and "no units given, assumed: gyroscope rad/s, accelerometer m/s2, time in s" in r.output
+    assert "4000 samples, " in r.output and " at 200 Hz" in r.output
+    line = next(ln for ln in r.output.splitlines() if ln.startswith("gyro bias at the end"))
+    got = [float(v.split()[1]) for v in line.split(": ", 1)[1].split(", ")]
+    res = dcmimu.estimate(gyr, acc, t=t)
+    assert np.allclose(got, np.degrees(res.bias[-1]), atol=6e-4)  # the printed value is the result's
+    assert np.allclose(got, np.degrees(bias), atol=0.3)           # and that finds the added bias
+    r = runner.invoke(main, ["run", str(plain), "--frame", "ned"])
+    line = next(ln for ln in r.output.splitlines() if ln.startswith("gyro bias at the end"))
+    assert "FRD" in line
+    assert np.allclose([float(v.split()[1]) for v in line.split(": ", 1)[1].split(", ")], np.array(got) * [1, -1, -1])
+    units = tmp_path / "units.csv"
+    np.savetxt(units, np.column_stack([t * 1e3, np.degrees(gyr), acc / 9.80665]), delimiter=",",
+               header="t_ms,gx_dps,gy_dps,gz_dps,ax_g,ay_g,az_g", comments="")
+    r = runner.invoke(main, ["run", str(units)])
+    assert r.exit_code == 0 and "units from its header: deg/s, g, time in ms" in r.output and "assumed" not in r.output
+
+
 @pytest.mark.parametrize("content,msg", [("", "empty"), ("a,b\n1,2\n", "cannot find column")])
 def test_run_bad_input_exit_2_no_traceback(runner, tmp_path, content, msg):
     p = tmp_path / "bad.csv"

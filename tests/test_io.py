@@ -149,6 +149,8 @@ def test_a_large_csv_streams_in_chunks_to_the_same_numbers(tmp_path, monkeypatch
     part = bt.process_file(p, tmp_path / "part.csv")
     assert part.result is None and len(calls) > 3 and sum(calls) == len(s.t)
     assert part.summary["samples"] == whole.summary["samples"] == len(s.t)
+    for k in ("gyr_bias", "gyr_bias_std"):  # the streamed summary's bias is the whole run's
+        assert np.allclose(part.summary[k], whole.summary[k], rtol=1e-9, atol=1e-12), k
     a = list(_csv.DictReader(open(tmp_path / "whole.csv")))
     b = list(_csv.DictReader(open(tmp_path / "part.csv")))
     assert list(a[0]) == list(b[0]) and len(a) == len(b)

@@ -69,7 +69,8 @@ class FileRun:
 
     ``result`` and ``recording`` are None when a large CSV was streamed in chunks (only the
     output file holds the rows); ``summary`` is always there: samples, duration_s, rate_hz,
-    jitter, gyr_skipped, acc_missing, restarted, gyr_scale.
+    jitter, gyr_skipped, acc_missing, restarted, gyr_scale, and gyr_bias / gyr_bias_std (rad/s,
+    FLU body axes) at the end of the recording.
     """
 
     result: Optional["Result"]
@@ -105,7 +106,8 @@ def _summary(res, rec) -> dict:
     med = float(np.median(dt))
     out = dict(samples=len(res), duration_s=float(rec.duration()), rate_hz=1.0 / med, jitter=float(np.std(dt) / med),
                gyr_skipped=int(len(res.skipped)), acc_missing=int(len(res.predict_only)),
-               restarted=int(len(res.restarted)), gyr_scale=res.gyr_scale)
+               restarted=int(len(res.restarted)), gyr_scale=res.gyr_scale,
+               gyr_bias=np.array(res.bias[-1]), gyr_bias_std=np.array(res.bias_std[-1]))
     if res.mag_status is not None:
         from dcmimu import heading
 
@@ -247,7 +249,8 @@ def _write(output, res, rec, options: Options) -> None:
 # ------------------------------------------------------------------------------------ many files
 
 SUMMARY_COLUMNS = ("file", "output", "status", "message", "samples", "duration_s", "rate_hz", "jitter",
-                   "gyr_skipped", "acc_missing", "warnings", "inclination_deg", "heading_deg", "seconds")
+                   "gyr_skipped", "acc_missing", "bias_x_dps", "bias_y_dps", "bias_z_dps", "warnings",
+                   "inclination_deg", "heading_deg", "seconds")
 
 
 def expand(inputs: Sequence[str]) -> list[str]:
@@ -320,6 +323,11 @@ def _job(src: str, out: str, options: Options, digest: str) -> dict:
         row.update(samples=sm["samples"], duration_s=round(sm["duration_s"], 6), rate_hz=round(sm["rate_hz"], 6),
                    jitter=round(sm["jitter"], 6), gyr_skipped=sm["gyr_skipped"], acc_missing=sm["acc_missing"],
                    warnings="; ".join(fr.warnings))
+        if sm.get("gyr_bias") is not None:  # at the end of the recording, in the output frame's body axes
+            from dcmimu.orientation import body_matrix
+
+            b = np.degrees(body_matrix(options.frame) @ sm["gyr_bias"])
+            row.update(bias_x_dps=round(float(b[0]), 6), bias_y_dps=round(float(b[1]), 6), bias_z_dps=round(float(b[2]), 6))
         if fr.errors is not None:
             row.update(inclination_deg=round(fr.errors.inclination, 6), heading_deg=round(fr.errors.heading, 6))
         pathlib.Path(out + ".json").write_text(json.dumps(dict(digest=digest, input_mtime_ns=st.st_mtime_ns,

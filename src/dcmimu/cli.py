@@ -295,7 +295,9 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
             click.echo(f"warning: {w}", err=True)
         res, rec, sm = fr.result, fr.recording, fr.summary
         n_skip, n_pred, n_rst = sm["gyr_skipped"], sm["acc_missing"], sm.get("restarted", 0)
-        click.echo(f"{sm['samples']} samples, {sm['duration_s']:.1f} s"
+        if rec is not None and rec.source:  # what was read, and how: units, topic, axis conversion
+            click.echo(f"read {rec.source}", err=True)
+        click.echo(f"{sm['samples']} samples, {sm['duration_s']:.1f} s at {sm['rate_hz']:.4g} Hz"
                    + (f", {n_skip} gyroscope samples skipped (not finite)" if n_skip else "")
                    + (f", {n_pred} without accelerometer update" if n_pred else "")
                    + (f", the filter restarted {n_rst} times (non-finite state)" if n_rst else "")
@@ -312,6 +314,13 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
                        f"heading {e.heading:.2f} deg (RMSE" + (", absolute" if "mag_samples" in sm else
                                                               ", after removing its offset at the start")
                        + ")", err=True)
+        if sm.get("gyr_bias") is not None:  # in the output frame's body axes, as the rows
+            from dcmimu.orientation import body_matrix
+
+            B = body_matrix(frame)
+            b, sd = np.degrees(B @ sm["gyr_bias"]), np.degrees(np.abs(B) @ sm["gyr_bias_std"])
+            click.echo(f"gyro bias at the end [deg/s, {'FRD' if frame == 'ned' else 'FLU'} body axes]: "
+                       + ", ".join(f"{ax} {v:+.3f} +- {e:.3f}" for ax, v, e in zip("xyz", b, sd)), err=True)
         if sm.get("gyr_scale") is not None:
             click.echo("gyro scale-factor error estimate [%, + = reads high]: "
                        + ", ".join(f"{100 * v:+.2f}" for v in sm["gyr_scale"]), err=True)
@@ -848,9 +857,9 @@ Examples:
 \b
 One output per input (named after it; clashing names get their folder prefixed) and
 results/summary.csv: per file the samples, duration, rate and jitter found, skipped or
-missing samples, warnings, the error against a reference when the file has one, or the
-error that stopped it. A rerun skips outputs that are up to date (same input, same
-options); --force redoes them. Results are identical to `dcmimu run` file by file.
+missing samples, the gyro bias at the end (deg/s, --frame's body axes), warnings, the error
+against a reference when the file has one, or the error that stopped it. A rerun skips
+outputs that are up to date (same input, same options); --force redoes them. Results are identical to `dcmimu run` file by file.
 """
 
 

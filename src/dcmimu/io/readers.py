@@ -408,7 +408,15 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
     if keep is not None:
         gyr, acc, t = gyr[keep], acc[keep], t[keep]
         t_ns, temp, ref, mov, mag = (None if a is None else a[keep] for a in (t_ns, temp, ref, mov, mag))
-    src = str(p) + (f" (units from its header: {', '.join(from_header)})" if from_header else "")
+    # units that neither an option nor the header gave: the SI defaults, said so (the reader's
+    # plausibility checks warn when the data do not look like them)
+    assumed = ([f"gyroscope {gu}"] if gyr_unit is None and not g_hdr else []) \
+        + ([f"accelerometer {au}"] if acc_unit is None and not a_hdr else []) \
+        + ([f"time in {tu}"] if "t" in idx and time_unit is None and not t_hdr else []) \
+        + ([f"magnetometer in {mu}"] if mag is not None and mag_unit is None and not m_hdr else [])
+    notes = ([f"units from its header: {', '.join(from_header)}"] if from_header else []) \
+        + ([f"no units given, assumed: {', '.join(assumed)}"] if assumed else [])
+    src = str(p) + (f" ({'; '.join(notes)})" if notes else "")
     if layout is not None:
         first_data = next(i for i, ln in enumerate(raw_lines) if ln.strip() and not ln.lstrip().startswith("#")
                           and (header is None or _numeric(next(csv.reader([ln], delimiter=delim,

@@ -145,7 +145,9 @@ def run_csv(path, output, *, params, init="accel", rate=None, frame="enu", quat_
     import os
 
     os.replace(tmp, output)
-    return tally.summary(None if state is None or params.gyr_scale is None else state.x[6:9].copy())
+    return tally.summary(None if state is None or params.gyr_scale is None else state.x[6:9].copy(),
+                         None if state is None else state.x[3:6].copy(),
+                         None if state is None else np.sqrt(np.maximum(np.diag(state.P)[3:6], 0.0)))
 
 
 def _chunk_magnetometer(path, m, mag: Optional[bool], mag_off: bool, first: bool, mag_axes: Optional[str]):
@@ -209,11 +211,12 @@ class _Tally:
         self.t_last = float(t_out[-1])
         self.n += len(res)
 
-    def summary(self, gyr_scale) -> dict:
+    def summary(self, gyr_scale, gyr_bias=None, gyr_bias_std=None) -> dict:
         mean = self.sum_dt / self.n
         std = math.sqrt(max(self.sum_dt2 / self.n - mean * mean, 0.0))
         med = float(np.median(self.dts))
         return dict(samples=self.n, duration_s=self.t_last - self.t_first, rate_hz=1.0 / med, jitter=std / med,
                     gyr_skipped=self.counts["skipped"], acc_missing=self.counts["predict_only"],
-                    restarted=self.counts["restarted"], gyr_scale=gyr_scale, warnings=self.said,
+                    restarted=self.counts["restarted"], gyr_scale=gyr_scale, gyr_bias=gyr_bias,
+                    gyr_bias_std=gyr_bias_std, warnings=self.said,
                     **(self.mag_counts or {}))
