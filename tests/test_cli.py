@@ -73,7 +73,8 @@ def test_run_summary_says_what_it_read_and_the_bias_it_found(runner, tmp_path):
     assert r.exit_code == 0 and "units from its header: deg/s, g, time in ms" in r.output and "assumed" not in r.output
 
 
-@pytest.mark.parametrize("content,msg", [("", "empty"), ("a,b\n1,2\n", "cannot find column")])
+@pytest.mark.parametrize("content,msg", [("", "empty"), ("a,b\n1,2\n", "cannot find column"),
+                                         ("t,gx,gy,gz,ax,ay,az\n0,1,2,3,4,5,6\n", "bad.csv: timestamps need at least 2")])
 def test_run_bad_input_exit_2_no_traceback(runner, tmp_path, content, msg):
     p = tmp_path / "bad.csv"
     p.write_text(content)

@@ -157,8 +157,13 @@ def process_file(path, output: Optional[str], options: Options = Options(),
             if options.mag_axes:
                 mag = mag @ _h.parse_axes(options.mag_axes).T
             heading = _h.HeadingParams(declination=math.radians(options.declination_deg))
-        res = estimate(gyr, acc, params=params, init=options.init, smooth=options.smooth, progress=progress,
-                       mag=mag, heading=heading, **rec.timing())
+        try:
+            res = estimate(gyr, acc, params=params, init=options.init, smooth=options.smooth, progress=progress,
+                           mag=mag, heading=heading, **rec.timing())
+        except InputError as exc:  # the data of this file cannot be filtered: say which file
+            if str(path) in str(exc):
+                raise
+            raise InputError(f"{path}: {exc}") from None
         if mag is not None and np.mean(res.mag_status == 1) > 0.5:
             _check_mag_axes(path, gyr, acc, mag, params, options, rec)
         err = None
