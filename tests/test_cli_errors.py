@@ -68,6 +68,9 @@ def cases(f):
         ["demo", "--plot", str(d / "demo.xyz")],
         ["simulate", "rotation", "-o", str(missing / "s.csv")],
         ["simulate", "warmup", "--pose", "abc", "-o", str(d / "w.csv")],
+        ["simulate", "vehicle", "--device", "A", "-o", str(d / "v.csv")],
+        ["simulate", "rotation", "--grade", "consumer", "-o", str(d / "r.csv")],
+        ["simulate", "handheld", "--duration", "5", "-o", str(d / "h.csv")],
         ["calibrate", "accel", str(csv), "-o", str(missing / "cal.json")],
         ["batch", str(csv), "--out", str(d / "bout"), "--dask", "notaurl"],
     ]

@@ -97,3 +97,28 @@ def test_simulate_cli_writes_a_file_that_run_reads(tmp_path):
     assert "error vs reference" in r.output
     bad = CliRunner().invoke(main, ["simulate", "rotation", "-o", str(tmp_path / "x.h5"), "--jitter", "0.1"])
     assert bad.exit_code == 2 and "CSV" in bad.output
+
+
+def test_simulate_cli_writes_a_platform_with_its_truth(tmp_path):
+    """`dcmimu simulate vehicle` writes the platform recording of dcmimu.simulate.platforms (the
+    same samples), says its true bias, and `dcmimu run` reads it back with the reference."""
+    from click.testing import CliRunner
+
+    from dcmimu.cli import main
+    from dcmimu.io import read
+    from dcmimu.simulate.platforms import platform_recording
+
+    out = tmp_path / "car.csv"
+    r = CliRunner().invoke(main, ["simulate", "vehicle", "-o", str(out), "--rate", "30", "--grade", "industrial",
+                                  "--duration", "40", "--seed", "2", "--bias", "1"])
+    assert r.exit_code == 0, r.output
+    sim = platform_recording("vehicle", 30.0, "industrial", seed=2, duration_s=40.0)
+    rec = read(out)
+    assert np.allclose(rec.gyr, sim.gyr + np.radians(1.0), atol=1e-9)
+    assert np.allclose(rec.acc, sim.acc, atol=1e-8) and np.allclose(rec.ref_quat, sim.quat, atol=1e-9)
+    said = next(ln for ln in r.output.splitlines() if ln.startswith("true gyro bias"))
+    first = [float(v) for v in said.split(": ", 1)[1].split(" at ")[0].split(", ")]
+    assert np.allclose(first, np.degrees(np.atleast_2d(sim.gyr_bias_true)[0]) + 1.0, atol=1e-3)
+    r = CliRunner().invoke(main, ["run", str(out)])
+    assert r.exit_code == 0 and "error vs reference" in r.output, r.output
+

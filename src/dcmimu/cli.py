@@ -569,21 +569,35 @@ Examples:
   dcmimu simulate random -o r.csv --duration 120 --jitter 0.2 --drop 0.01
   dcmimu simulate poses -o poses.csv --device B        # six static poses, for calibrate accel
   dcmimu simulate turntable -o table.csv --device B    # known rates, for calibrate gyro
+  dcmimu simulate vehicle -o car.csv --rate 50 --grade consumer   # a platform, see below
+  dcmimu benchmark files car.csv                       # every estimator against its truth
 \b
 Tests: rotation (one 6-D path driven at full, 1/2, 1/4 and 1/8 speed), acceleration (back
 and forth along x, then y, then z at halving speeds, almost no rotation), warmup (static,
 15 -> 35 C), random (smooth random rotation and translation), poses (each axis up and
 down, still), turntable (known rates about each axis). Devices: A (industrial,
 like a MicroStrain Inertia-Link), B (hobby board, like ITG-3200 + ADXL345), ideal (no
-errors). CSV columns: t, gx..gz (rad/s), ax..az (m/s^2), temp (C), ref_qw..ref_qz (true
-orientation, sensor to navigation, z up), movement.
+errors).
+\b
+Platforms (with --grade instead of --device; dcmimu.simulate.platforms): vehicle (drives
+from the first sample: loops and figure-eights at 2-5 m/s^2, braking, a 6 s stop, engine
+and road vibration; 150 s), multirotor (hover with motor vibration, then aggressive
+manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried at a walk;
+120 s). Grades: consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors
+up to 2 %), industrial (factory-calibrated, offsets up to 0.2 deg/s).
+\b
+CSV columns: t, gx..gz (rad/s), ax..az (m/s^2), temp (C), ref_qw..ref_qz (true
+orientation, sensor to navigation, z up), movement. The true gyro bias is printed.
 """
 
 
 @main.command(epilog=EXAMPLES_SIM)
-@click.argument("test", type=click.Choice(["rotation", "acceleration", "warmup", "random", "poses", "turntable"]))
+@click.argument("test", type=click.Choice(["rotation", "acceleration", "warmup", "random", "poses", "turntable",
+                                           "vehicle", "multirotor", "handheld"]))
 @click.option("-o", "--output", type=OutFile(), required=True, help="CSV or HDF5 (.h5/.hdf5).")
-@click.option("--device", type=click.Choice(["A", "B", "ideal"]), default="B", show_default=True)
+@click.option("--device", type=click.Choice(["A", "B", "ideal"]), help="For the tests (default B).")
+@click.option("--grade", type=click.Choice(["consumer", "industrial"]),
+              help="For the platforms: the sensor grade (default consumer).")
 @click.option("--rate", type=float, default=150.0, show_default=True, help="Sampling rate, Hz.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--bias", "bias", type=float, default=0.0, show_default=True,
@@ -593,7 +607,7 @@ orientation, sensor to navigation, z up), movement.
 @click.option("--duration", type=float, help="Length in s (random: 60, warmup: 2400).")
 @click.option("--temperature", type=float, default=25.0, show_default=True, help="C, for poses and turntable.")
 @click.option("--pose", help="warmup: roll,pitch of the static sensor in degrees (e.g. 0,-90 for x up).")
-def simulate(test, output, device, rate, seed, bias, jitter, drop, duration, temperature, pose) -> None:
+def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, duration, temperature, pose) -> None:
     """Write a simulated recording with its exact truth."""
     import math
 
@@ -607,6 +621,16 @@ def simulate(test, output, device, rate, seed, bias, jitter, drop, duration, tem
             raise InputError("--jitter must be in [0, 1)")
         if duration is not None and not duration > 0:
             raise InputError("--duration must be positive")
+        platform = test in sim.PLATFORMS
+        if platform and (device or jitter or drop):
+            raise InputError(f"{test} is a platform: it takes --grade (consumer or industrial), not --device, "
+                             "--jitter or --drop")
+        if not platform and grade:
+            raise InputError(f"--grade is for the platforms ({', '.join(sim.PLATFORMS)}); {test} takes --device")
+        if platform:
+            s = sim.platform_recording(test, rate, grade or "consumer", seed=seed, duration_s=duration)
+            _write_simulation(s, output, bias)
+            return
         if test == "rotation":
             truth = sim.rotation_test(rate, seed=seed, jitter=jitter)
         elif test == "acceleration":
@@ -621,17 +645,31 @@ def simulate(test, output, device, rate, seed, bias, jitter, drop, duration, tem
         else:
             truth = sim.random_motion(duration or 60.0, rate, seed=seed, jitter=jitter)
         truth = sim.drop_samples(truth, drop, seed=seed)
-        dev = sim.DEVICES.get(device, sim.Device())
+        dev = sim.DEVICES.get(device or "B", sim.Device())
         s = sim.measure(truth, dev, seed=seed, rate=rate)
-        if bias:
-            s = s.with_gyr_bias(math.radians(bias))
-        if output.lower().endswith((".h5", ".hdf5", ".hdf")):
-            if jitter or drop:
-                raise InputError("HDF5 output keeps only a sampling rate; use CSV (with timestamps) for --jitter/--drop")
-            s.write_hdf5(output)
-        else:
-            write_recording_csv(output, s.t, s.gyr, s.acc, s.temperature, s.quat, s.movement)
-        click.echo(f"wrote {output}: {len(s.t)} samples, {s.t[-1]:.1f} s, device {dev.name}", err=True)
+        if output.lower().endswith((".h5", ".hdf5", ".hdf")) and (jitter or drop):
+            raise InputError("HDF5 output keeps only a sampling rate; use CSV (with timestamps) for --jitter/--drop")
+        _write_simulation(s, output, bias)
+
+
+def _write_simulation(s, output: str, bias_deg_s: float) -> None:
+    """Write a Simulation (with ``bias_deg_s`` added to every gyro axis) as HDF5 or CSV, and say
+    what it holds and its true gyro bias."""
+    import math
+
+    from dcmimu.io import write_recording_csv
+
+    if bias_deg_s:
+        s = s.with_gyr_bias(math.radians(bias_deg_s))
+    if output.lower().endswith((".h5", ".hdf5", ".hdf")):
+        s.write_hdf5(output)
+    else:
+        write_recording_csv(output, s.t, s.gyr, s.acc, s.temperature, s.quat, s.movement)
+    click.echo(f"wrote {output}: {len(s.t)} samples, {s.t[-1]:.1f} s, device {s.device.name}", err=True)
+    b = np.degrees(np.atleast_2d(s.gyr_bias_true))
+    click.echo("true gyro bias [deg/s, x y z]: " + ", ".join(f"{v:+.3f}" for v in b[0])
+               + ("" if len(b) == 1 or np.allclose(b[0], b[-1], atol=5e-4) else
+                  " at the start, " + ", ".join(f"{v:+.3f}" for v in b[-1]) + " at the end"), err=True)
 
 
 @main.command()
