@@ -612,7 +612,6 @@ def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, durati
     import math
 
     from dcmimu import simulate as sim
-    from dcmimu.io import write_recording_csv
 
     with _user_errors():
         if not (rate > 0 and math.isfinite(rate)):
@@ -897,7 +896,8 @@ One output per input (named after it; clashing names get their folder prefixed) 
 results/summary.csv: per file the samples, duration, rate and jitter found, skipped or
 missing samples, the gyro bias at the end (deg/s, --frame's body axes), warnings, the error
 against a reference when the file has one, or the error that stopped it. A rerun skips
-outputs that are up to date (same input, same options); --force redoes them. Results are identical to `dcmimu run` file by file.
+outputs that are up to date (same input, same options); --force redoes them. Results are
+identical to `dcmimu run` file by file.
 """
 
 
