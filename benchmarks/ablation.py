@@ -65,6 +65,7 @@ def main() -> None:
         ("  rest gate tolerance 2 deg/s (rest.rate_tol)", D.with_values({"rest.rate_tol": math.radians(2.0)}), 1),
         ("  scale-error random walk (gyr_scale.q2 1e-6)", D.with_values({"gyr_scale.q2": 1e-6}), 1),
         ("  no motion bias (motion_bias=None)", D.replace(motion_bias=None), 1),
+        ("  motion-bias std 0.3 deg/s (before)", D.with_values({"motion_bias.std": math.radians(0.3)}), 1),
         ("  no motion-bias memory across rests", D.with_values({"motion_bias.memory_s": 0.0}), 1),
         ("  memory kept whole (memory_follow off)", D.with_values({"motion_bias.memory_follow": False}), 1),
         ("  constant R 0.125 (before; slow_turn=None)", D.replace(slow_turn=None, r_acc2=0.125), 1),

@@ -52,6 +52,8 @@ def variants() -> list[tuple[str, Params]]:
         ("  hold fades at every sustained accel.", D.with_values({"slow_innovation.hold_std": 0.0})),
         ("  hold fade undone from 0.35 deg", D.with_values({"slow_innovation.hold_std": math.radians(0.35)})),
         ("  hold fade undone from 1.4 deg", D.with_values({"slow_innovation.hold_std": math.radians(1.4)})),
+        ("  motion-bias std 0.3 deg/s (before)", D.with_values({"motion_bias.std": math.radians(0.3)})),
+        ("  motion-bias std 0.1 deg/s", D.with_values({"motion_bias.std": math.radians(0.1)})),
         ("  memory kept whole (memory_follow off)", D.with_values({"motion_bias.memory_follow": False})),
         ("  no motion-bias memory (memory_s 0)", D.with_values({"motion_bias.memory_s": 0.0})),
         ("  fade and memory as before", D.with_values({"slow_innovation.hold_std": 0.0,

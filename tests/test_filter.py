@@ -835,10 +835,11 @@ def test_params_files_round_trip_and_old_layouts_load(tmp_path):
     assert doc["params"]["bias_hold"]["fraction"] == 0.5 and Params.from_dict(Params.paper().to_dict()) == Params.paper()
     # a version-1 file (flat fields, written by dcmimu before the option groups)
     v1 = pathlib.Path(__file__).parent / "data" / "params_v1.json"
-    # (it spells out the accelerometer threshold and the scale prior of its time; fields it
-    # lacks take today's defaults)
+    # (it spells out the accelerometer threshold, the scale prior and the motion-bias std of its
+    # time; fields it lacks take today's defaults)
     assert Params.load(v1) == Params().with_values({"bias_hold.fraction": 0.5, "bias_hold.follow_s": 5.0,
-                                                    "rest.acc_thresh": 0.2, "gyr_scale.std": 0.005})
+                                                    "rest.acc_thresh": 0.2, "gyr_scale.std": 0.005,
+                                                    "motion_bias.std": math.radians(0.3)})
     old = tmp_path / "old.json"
     old.write_text(json.dumps({"acc_lowpass_s": 0.0, "rest_gyr_thresh": 0.0, "gyr_scale_std": 0.0, "rest_gate": 3.0}))
     assert Params.load(old) == Params(lowpass=None, start=None, rest=None, motion_bias=None, gyr_scale=None)

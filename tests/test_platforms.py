@@ -492,21 +492,22 @@ def test_a_sustained_acceleration_keeps_the_hold_from_fading_after_a_stop(rate):
     """Industrial part (offsets within 0.2 deg/s), a vehicle that stops now and then: each stop
     measures the bias well, and the hold's fade would then let the turns and braking that
     follow teach it a bias. The slow innovation keeps the hold on: bias error after 10 s under
-    0.5 deg/s (measured 0.33, 0.26); with slow_innovation.hold_std = 0 (the mechanism removed)
-    0.77-0.85."""
+    0.3 deg/s (measured 0.21 at both rates; 0.24 with the motion-bias std of 0.3 deg/s before);
+    with slow_innovation.hold_std = 0 (the mechanism removed) 0.54-0.60 (0.76 before)."""
     on = _vehicle_score(Params(), rate)
     off = _vehicle_score(Params().with_values({"slow_innovation.hold_std": 0.0}), rate)
-    assert on.bias_error < 0.5
-    assert off.bias_error > 0.7
+    assert on.bias_error < 0.3
+    assert off.bias_error > 0.5
 
 
 def test_the_motion_bias_memory_keeps_only_what_the_accelerometer_supported():
     """The same vehicle: the offset its motion taught the bias is mostly its accelerations (the
     accelerometer does not follow gravity, the hold is shut), and kept whole it comes back at
-    every start after a stop: bias error 0.33 deg/s against 0.28 with memory_follow (0.40
-    against 0.33 before quiet rests measured the bias more closely, rest.quiet_gyr; 0.71
-    against 0.40 before the horizontal share faded after a rest, which keeps most of that
-    offset from being learnt in the first place)."""
+    every start after a stop: bias error 0.35 deg/s against 0.21 with memory_follow (0.33
+    against 0.28 with the motion-bias std of 0.3 deg/s before; 0.40 against 0.33 before quiet
+    rests measured the bias more closely, rest.quiet_gyr; 0.71 against 0.40 before the
+    horizontal share faded after a rest, which keeps most of that offset from being learnt in
+    the first place)."""
     on = _vehicle_score(Params())
     off = _vehicle_score(Params().with_values({"motion_bias.memory_follow": False}))
     assert on.bias_error < 0.30
@@ -530,12 +531,13 @@ def test_after_a_rest_the_horizontal_leak_closes():
     """The same vehicle at 100 Hz: once a stop has measured the bias, the fifth of the
     horizontal correction that the hold lets through (there to learn a bias nothing else
     measures) is its turns' and braking's acceleration. With the share faded as the hold is
-    (bias_hold.horizontal_fade) the bias error after 10 s is 0.26 deg/s; with it off (the
-    mechanism removed) 0.37."""
+    (bias_hold.horizontal_fade) the bias error after 10 s is 0.21 deg/s; with it off (the
+    mechanism removed) 0.29 (0.26 against 0.37 with the motion-bias std of 0.3 deg/s before:
+    the smaller variance added at each start leaves less for the leak to move)."""
     on = _vehicle_score(Params(), 100.0)
     off = _vehicle_score(Params().with_values({"bias_hold.horizontal_fade": False}), 100.0)
-    assert on.bias_error < 0.3
-    assert off.bias_error > 0.34
+    assert on.bias_error < 0.24
+    assert off.bias_error > 0.26
 
 
 def test_without_a_rest_the_horizontal_share_stays():

@@ -7,7 +7,8 @@ Three recordings:
 
 - ``excerpt``: the shipped BROAD excerpt (55 s, 286 Hz, real sensor);
 - ``sim``: a simulated one made here and stored whole, so that a later change of the
-  simulator cannot move it: rest, mixed motion with a gyroscope bias, a rest, the same motion
+  simulator cannot move it (a rerun takes the stored inputs of every simulated case from the
+  existing snapshot; delete it to make them anew): rest, mixed motion with a gyroscope bias, a rest, the same motion
   played backwards, jittered sample periods, a few missing gyroscope and accelerometer
   samples. It passes through every stage of the default filter (rest detection, motion
   resuming with the motion-bias memory, the coupled low-pass, the scale states);
@@ -163,15 +164,25 @@ def compute(gyr: np.ndarray, acc: np.ndarray, dt: np.ndarray) -> dict[str, np.nd
     return out
 
 
+def _stored(case: str, fields: tuple[str, ...], make) -> tuple[np.ndarray, ...]:
+    """The inputs of a simulated case as the existing snapshot stores them (so that a change of
+    the simulator cannot move the snapshot), else made by ``make``."""
+    if OUT.exists():
+        with np.load(OUT) as old:
+            if all(f"{case}/{f}" in old.files for f in fields):
+                return tuple(old[f"{case}/{f}"] for f in fields)
+    return make()
+
+
 def snapshot() -> dict[str, np.ndarray]:
-    gs, as_, ds = sim_recording()
+    gs, as_, ds = _stored("sim_in", ("gyr", "acc", "dt"), sim_recording)
     ge, ae, de = excerpt_recording()
-    gv, av, dv = vehicle_recording()
+    gv, av, dv = _stored("veh_in", ("gyr", "acc", "dt"), vehicle_recording)
     snap = {"sim_in/gyr": gs, "sim_in/acc": as_, "sim_in/dt": ds, "veh_in/gyr": gv, "veh_in/acc": av, "veh_in/dt": dv}
     for rec, (g, a, d) in (("sim", (gs, as_, ds)), ("excerpt", (ge, ae, de)), ("veh", (gv, av, dv))):
         for k, v in compute(g, a, d).items():
             snap[f"{rec}/{k}"] = v
-    gh, ah, dh, mh = heading_sim_recording()
+    gh, ah, dh, mh = _stored("hsim_in", ("gyr", "acc", "dt", "mag"), heading_sim_recording)
     snap.update({"hsim_in/gyr": gh, "hsim_in/acc": ah, "hsim_in/dt": dh, "hsim_in/mag": mh})
     for rec, data in (("hsim", (gh, ah, dh, mh)), ("hexcerpt", excerpt_recording() + (excerpt_mag(),))):
         for k, v in compute_heading(*data).items():

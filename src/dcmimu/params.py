@@ -267,11 +267,16 @@ class MotionBias(_Group):
     Attributes
     ----------
     std : float
-        Rad/s (default 0.3 °/s). The zero-rate update measures the bias at zero rate; in motion
+        Rad/s (default 0.2 °/s). The zero-rate update measures the bias at zero rate; in motion
         the gyroscope's rate-dependent errors (scale factor and its asymmetry, g-sensitivity)
         make the bias that fits the data differ from it. When motion resumes after rest, std²
         is added to the bias variance, so that the filter learns the bias of the motion
-        instead of holding on to the one of the rest.
+        instead of holding on to the one of the rest. On BROAD, measured against its optical
+        reference, that change is 0.17 °/s RMS per axis (``benchmarks/motion_bias.py``). A
+        larger std lets the bias also take up what the motion puts into the update that is not
+        a bias: 0.3 °/s (before) gave the simulated vehicles a bias error above 0.3 °/s in 14
+        of 120 cases (their turns and braking), and a hand-held consumer part the scale errors
+        (ablation row "motion-bias std 0.3 deg/s (before)").
     memory_s : float
         Seconds (default 10). When a rest begins after at least this much motion, the filter
         keeps the offset between the bias it learnt in that motion and the bias measured at
@@ -288,7 +293,7 @@ class MotionBias(_Group):
         error on the simulated vehicles (``benchmarks/platforms.py``, row "memory kept whole").
     """
 
-    std: float = math.radians(0.3)
+    std: float = math.radians(0.2)
     memory_s: float = 10.0
     memory_follow: bool = True
 
@@ -373,7 +378,7 @@ class BiasHold(_Group):
         a multirotor's thrust out of the tilt; 1 = the whole correction held alike).
     horizontal_fade : bool
         Once a rest has measured the bias, the share 1 − ``horizontal`` let through across c
-        fades as the hold does, by vb/(vb + bias_std²) (default True; about 0.08 just after a
+        fades as the hold does, by vb/(vb + bias_std²) (default True; about 0.04 just after a
         rest). The leak is there to learn a horizontal bias nothing else measures; after a
         rest has measured it, what a vehicle's turns and braking leak through is acceleration.
         Simulated vehicles: worst bias error 0.40 → 0.34 °/s (seed 0), 0.57 → 0.41

@@ -1,0 +1,90 @@
+"""How far a gyroscope's bias in motion differs from its bias at the rest before: the physics
+behind ``MotionBias.std``, measured on BROAD's optical reference.
+
+    python benchmarks/motion_bias.py [DIR]      # default ../shared/data/broad; a few seconds
+
+Per trial, the gyroscope minus the reference's body rate (each over 0.5 s windows: the
+rotation between the window's first and last reference orientation over its length) is a
+bias measurement; its per-axis median over each rest and each motion segment (BROAD's
+movement mask) is that segment's bias. Printed: each motion segment's bias minus the rest
+before it, and the RMS and largest of those changes. A motion whose mean rate on an axis
+exceeds 20 deg/s (a persistent rotation) or whose RMS rate exceeds 150 deg/s is listed but
+left out of the summary: there the difference also holds the scale-factor error times the
+mean rate and the reference's own timing error, which the filter's scale states and the
+time alignment take, not the bias.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import sys
+
+import numpy as np
+
+from dcmimu.experiments.benchmark import load_trials
+from dcmimu.orientation import quat_conj, quat_mul
+
+SHARED = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
+WINDOW_S = 0.5
+PERSISTENT_DEG_S = 20.0
+FAST_DEG_S = 150.0
+
+
+def _rotvec(q: np.ndarray) -> np.ndarray:
+    q = q * np.where(q[:, :1] < 0, -1.0, 1.0)
+    s = np.linalg.norm(q[:, 1:], axis=1)
+    ang = 2.0 * np.arctan2(s, q[:, 0])
+    return q[:, 1:] * (ang / np.where(s > 0, s, 1.0))[:, None]
+
+
+def segment_biases(trial) -> list[tuple[bool, float, np.ndarray, np.ndarray]]:
+    """(moving, start s, bias deg/s (3,), mean rate deg/s (3,), RMS rate deg/s) per segment of
+    at least 3 s."""
+    k = int(round(WINDOW_S * trial.rate))
+    idx = np.arange(0, len(trial.gyr) - k, k)
+    ok = np.isfinite(trial.ref[idx]).all(1) & np.isfinite(trial.ref[idx + k]).all(1)
+    idx = idx[ok]
+    ref_rate = _rotvec(quat_mul(quat_conj(trial.ref[idx]), trial.ref[idx + k])) / (k / trial.rate)
+    gyr = np.stack([trial.gyr[i + 1:i + k + 1].mean(0) for i in idx])
+    diff = np.degrees(gyr - ref_rate)
+    mov = trial.movement[idx]
+    out, start = [], 0
+    for j in range(1, len(mov) + 1):
+        if j == len(mov) or mov[j] != mov[start]:
+            if j - start >= 6:  # at least 3 s
+                g = np.degrees(trial.gyr[idx[start]:idx[j - 1] + k])  # the samples themselves
+                out.append((bool(mov[start]), idx[start] / trial.rate, np.median(diff[start:j], 0), g.mean(0),
+                            float(np.sqrt((g ** 2).mean()))))
+            start = j
+    return out
+
+
+def main() -> None:
+    d = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else SHARED
+    if not d.is_dir():
+        sys.exit(f"{d}: not found (BROAD trials; give the folder)")
+    kept = []
+    print(f"{'trial':<16}{'motion at':>10}   bias change from the rest before, deg/s (x, y, z)   mean rate, deg/s")
+    for t in load_trials(d):
+        rest = None
+        for moving, t0, b, mean_rate, rms in segment_biases(t):
+            if not moving:
+                rest = b
+                continue
+            if rest is None:
+                continue
+            ch = b - rest
+            left = np.abs(mean_rate).max() > PERSISTENT_DEG_S or rms > FAST_DEG_S
+            print(f"{t.name[:15]:<16}{t0:>8.0f} s   {ch[0]:+6.2f} {ch[1]:+6.2f} {ch[2]:+6.2f}"
+                  f"{'':<28}{' '.join(f'{v:+6.1f}' for v in mean_rate)}" + ("   (left out)" if left else ""))
+            if not left:
+                kept.append(ch)
+    if kept:
+        c = np.array(kept)
+        print(f"\n{len(c)} motion segments: change RMS {math.sqrt(np.mean(c ** 2)):.3f} deg/s per axis, "
+              f"largest {np.abs(c).max():.3f}; per axis RMS " + ", ".join(f"{v:.3f}" for v in np.sqrt(np.mean(c ** 2, 0))))
+
+
+if __name__ == "__main__":
+    main()
