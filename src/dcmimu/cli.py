@@ -586,8 +586,9 @@ manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried a
 120 s). Grades: consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors
 up to 2 %), industrial (factory-calibrated, offsets up to 0.2 deg/s).
 \b
-CSV columns: t, gx..gz (rad/s), ax..az (m/s^2), temp (C), ref_qw..ref_qz (true
-orientation, sensor to navigation, z up), movement. The true gyro bias is printed.
+CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2), temp
+(C), ref_qw..ref_qz (true orientation, sensor to navigation, z up), movement. The true gyro
+bias is printed.
 """
 
 

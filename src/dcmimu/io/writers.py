@@ -144,10 +144,11 @@ def write_hdf5(path, gyr, acc, rate: float, ref_quat=None, movement=None, temper
 
 def write_recording_csv(path, t, gyr, acc, temperature=None, ref_quat=None, movement=None) -> None:
     """Write an IMU recording as CSV that :func:`dcmimu.io.read` reads back: t (s), gx..gz
-    (rad/s), ax..az (m/s²), and optionally temp (°C), ref_qw..ref_qz (reference orientation)
-    and movement (1 where errors are evaluated)."""
+    (rad/s), ax..az (m/s²), each with its unit in the header ("gx (rad/s)"), and optionally
+    temp (°C), ref_qw..ref_qz (reference orientation) and movement (1 where errors are
+    evaluated)."""
     cols = [np.asarray(t, dtype=float)[:, None], np.asarray(gyr, dtype=float), np.asarray(acc, dtype=float)]
-    names = ["t", "gx", "gy", "gz", "ax", "ay", "az"]
+    names = ["t (s)"] + [f"g{a} (rad/s)" for a in "xyz"] + [f"a{a} (m/s2)" for a in "xyz"]
     if temperature is not None:
         cols.append(np.asarray(temperature, dtype=float)[:, None])
         names.append("temp")
