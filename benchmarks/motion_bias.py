@@ -7,7 +7,8 @@ Per trial, the gyroscope minus the reference's body rate (each over 0.5 s window
 rotation between the window's first and last reference orientation over its length) is a
 bias measurement; its per-axis median over each rest and each motion segment (BROAD's
 movement mask) is that segment's bias. Printed: each motion segment's bias minus the rest
-before it, and the RMS and largest of those changes. A motion whose mean rate on an axis
+before it, the last rest's bias minus the first's (the bias's own stability over the trial),
+and the RMS and largest of the changes at motion. A motion whose mean rate on an axis
 exceeds 20 deg/s (a persistent rotation) or whose RMS rate exceeds 150 deg/s is listed but
 left out of the summary: there the difference also holds the scale-factor error times the
 mean rate and the reference's own timing error, which the filter's scale states and the
@@ -64,11 +65,15 @@ def main() -> None:
     d = pathlib.Path(sys.argv[1]) if len(sys.argv) > 1 else SHARED
     if not d.is_dir():
         sys.exit(f"{d}: not found (BROAD trials; give the folder)")
-    kept = []
+    kept, rests = [], []
     print(f"{'trial':<16}{'motion at':>10}   bias change from the rest before, deg/s (x, y, z)   mean rate, deg/s")
     for t in load_trials(d):
         rest = None
-        for moving, t0, b, mean_rate, rms in segment_biases(t):
+        segs = segment_biases(t)
+        still = [(t0, b) for moving, t0, b, _, _ in segs if not moving]
+        if len(still) >= 2:  # the bias's own stability: the last rest against the first
+            rests.append((t.name, still[-1][0] - still[0][0], still[-1][1] - still[0][1]))
+        for moving, t0, b, mean_rate, rms in segs:
             if not moving:
                 rest = b
                 continue
@@ -80,6 +85,11 @@ def main() -> None:
                   f"{'':<28}{' '.join(f'{v:+6.1f}' for v in mean_rate)}" + ("   (left out)" if left else ""))
             if not left:
                 kept.append(ch)
+    if rests:
+        print("\nthe last rest against the first (the bias's own stability):")
+        for name, dt, ch in rests:
+            print(f"{name[:15]:<16}{dt:>8.0f} s   {ch[0]:+6.3f} {ch[1]:+6.3f} {ch[2]:+6.3f}   "
+                  f"random walk {np.abs(ch).max() / math.sqrt(dt):.4f} deg/s/sqrt(s) (largest axis)")
     if kept:
         c = np.array(kept)
         print(f"\n{len(c)} motion segments: change RMS {math.sqrt(np.mean(c ** 2)):.3f} deg/s per axis, "
