@@ -24,7 +24,7 @@ import sys
 import numpy as np
 
 from dcmimu.experiments.benchmark import load_trials
-from dcmimu.orientation import quat_conj, quat_mul
+from dcmimu.orientation import body_rates
 
 SHARED = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data" / "broad"
 WINDOW_S = 0.5
@@ -32,30 +32,25 @@ PERSISTENT_DEG_S = 20.0
 FAST_DEG_S = 150.0
 
 
-def _rotvec(q: np.ndarray) -> np.ndarray:
-    q = q * np.where(q[:, :1] < 0, -1.0, 1.0)
-    s = np.linalg.norm(q[:, 1:], axis=1)
-    ang = 2.0 * np.arctan2(s, q[:, 0])
-    return q[:, 1:] * (ang / np.where(s > 0, s, 1.0))[:, None]
-
-
-def segment_biases(trial) -> list[tuple[bool, float, np.ndarray, np.ndarray]]:
+def segment_biases(trial) -> list[tuple[bool, float, np.ndarray, np.ndarray, float]]:
     """(moving, start s, bias deg/s (3,), mean rate deg/s (3,), RMS rate deg/s) per segment of
     at least 3 s."""
     k = int(round(WINDOW_S * trial.rate))
-    idx = np.arange(0, len(trial.gyr) - k, k)
-    ok = np.isfinite(trial.ref[idx]).all(1) & np.isfinite(trial.ref[idx + k]).all(1)
-    idx = idx[ok]
-    ref_rate = _rotvec(quat_mul(quat_conj(trial.ref[idx]), trial.ref[idx + k])) / (k / trial.rate)
-    gyr = np.stack([trial.gyr[i + 1:i + k + 1].mean(0) for i in idx])
-    diff = np.degrees(gyr - ref_rate)
-    mov = trial.movement[idx]
+    idx = np.arange(0, len(trial.gyr), k)
+    # the reference's body rate over each window [idx[j-1], idx[j]] (row j), and the gyroscope's
+    # mean over the same samples (each gyroscope sample covers the interval before it)
+    ref_rate = body_rates(trial.ref[idx], idx / trial.rate)[1:]
+    gyr = np.stack([trial.gyr[a + 1:b + 1].mean(0) for a, b in zip(idx[:-1], idx[1:])])
+    ok = np.isfinite(ref_rate).all(1)
+    diff = np.degrees(gyr - ref_rate)[ok]
+    mov = trial.movement[idx[:-1]][ok]
+    first = idx[:-1][ok]
     out, start = [], 0
     for j in range(1, len(mov) + 1):
         if j == len(mov) or mov[j] != mov[start]:
             if j - start >= 6:  # at least 3 s
-                g = np.degrees(trial.gyr[idx[start]:idx[j - 1] + k])  # the samples themselves
-                out.append((bool(mov[start]), idx[start] / trial.rate, np.median(diff[start:j], 0), g.mean(0),
+                g = np.degrees(trial.gyr[first[start]:first[j - 1] + k])  # the samples themselves
+                out.append((bool(mov[start]), first[start] / trial.rate, np.median(diff[start:j], 0), g.mean(0),
                             float(np.sqrt((g ** 2).mean()))))
             start = j
     return out
