@@ -363,9 +363,9 @@ def demo(plot) -> None:
             click.echo("  (default+mag: absolute heading from the magnetometer, no offset removed; the others'\n"
                        "   relative yaw is compared after removing its offset at the first moving sample)")
         res = d.results["default"]
-        import numpy as np
-
-        click.echo("  final gyro bias estimate [deg/s]: " + ", ".join(f"{v:+.3f}" for v in np.degrees(res.bias[-1])))
+        b, sd = np.degrees(res.bias[-1]), np.degrees(res.bias_std[-1])
+        click.echo("  gyro bias at the end [deg/s, FLU body axes]: "
+                   + ", ".join(f"{ax} {v:+.3f} +- {e:.3f}" for ax, v, e in zip("xyz", b, sd)))
         if res.gyr_scale is not None:
             click.echo("  gyro scale-factor error estimate [%, + = reads high]: " + ", ".join(f"{100 * v:+.2f}" for v in res.gyr_scale))
         plot_result(res, plot, ref_quat=rec.ref_quat, title="dcmimu demo: BROAD trial 02 excerpt", credit=CREDIT)
