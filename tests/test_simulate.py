@@ -1,3 +1,5 @@
+import pathlib
+
 import numpy as np
 import pytest
 
@@ -119,6 +121,31 @@ def test_simulate_cli_writes_a_platform_with_its_truth(tmp_path):
     said = next(ln for ln in r.output.splitlines() if ln.startswith("true gyro bias"))
     first = [float(v) for v in said.split(": ", 1)[1].split(" at ")[0].split(", ")]
     assert np.allclose(first, np.degrees(np.atleast_2d(sim.gyr_bias_true)[0]) + 1.0, atol=1e-3)
+    assert np.allclose(rec.gyr_bias_true, np.broadcast_to(sim.gyr_bias_true, sim.gyr.shape) + np.radians(1.0), atol=1e-12)
     r = CliRunner().invoke(main, ["run", str(out)])
-    assert r.exit_code == 0 and "error vs reference" in r.output, r.output
+    assert r.exit_code == 0 and "error vs reference" in r.output and "true (from the file)" in r.output, r.output
+
+
+def test_a_simulated_file_scores_as_the_simulation_itself():
+    """Two paths to the same numbers: the platform evaluated in memory (dcmimu benchmark
+    platforms) and written by `dcmimu simulate`'s writer, read back and evaluated as a file
+    (dcmimu benchmark files): the same inclination and, from the file's true-bias columns, the
+    same bias error."""
+    import tempfile
+
+    from dcmimu import Params
+    from dcmimu.experiments import recordings as rb
+    from dcmimu.io import write_recording_csv
+    from dcmimu.simulate.platforms import platform_recording
+
+    sim = platform_recording("multirotor", 50.0, "consumer", seed=4, duration_s=40.0)
+    est = {"d": rb.dcmimu_estimator(Params())}
+    mem = rb.evaluate([rb.case_from_simulation("m", sim)], est).scores["m"]["d"]
+    with tempfile.TemporaryDirectory() as d:
+        f = pathlib.Path(d) / "m.csv"
+        write_recording_csv(f, sim.t, sim.gyr, sim.acc, sim.temperature, sim.quat, sim.movement, sim.gyr_bias_true)
+        case = rb.load_cases([f])[0]
+    got = rb.evaluate([case], est).scores["m.csv"]["d"]
+    assert case.bias_true is not None and np.isfinite(got.bias_error)
+    assert abs(got.inclination - mem.inclination) < 1e-6 and abs(got.bias_error - mem.bias_error) < 1e-6
 

@@ -321,6 +321,10 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
             b, sd = np.degrees(B @ sm["gyr_bias"]), np.degrees(np.abs(B) @ sm["gyr_bias_std"])
             click.echo(f"gyro bias at the end [deg/s, {'FRD' if frame == 'ned' else 'FLU'} body axes]: "
                        + ", ".join(f"{ax} {v:+.3f} +- {e:.3f}" for ax, v, e in zip("xyz", b, sd)), err=True)
+            if rec is not None and rec.gyr_bias_true is not None:  # a simulation that carries its truth
+                bt = np.degrees(B @ rec.gyr_bias_true[-1])
+                click.echo("  true (from the file): " + ", ".join(f"{ax} {v:+.3f}" for ax, v in zip("xyz", bt))
+                           + f"; error {np.linalg.norm(b - bt):.3f} deg/s", err=True)
         if sm.get("gyr_scale") is not None:
             click.echo("gyro scale-factor error estimate [%, + = reads high]: "
                        + ", ".join(f"{100 * v:+.2f}" for v in sm["gyr_scale"]), err=True)
@@ -456,7 +460,8 @@ Examples:
 Inputs: BROAD HDF5/MAT (opt_quat; errors over the movement phase), ROS bags (the
 sensor_msgs/Imu orientation, e.g. a magnetometer-aided IMU's own estimate), PX4 ULogs
 (vehicle_attitude, interpolated to the IMU samples), CSVs with columns ref_qw, ref_qx,
-ref_qy, ref_qz (sensor to navigation, z up). A directory means every such file in it.
+ref_qy, ref_qz (sensor to navigation, z up; with true_bias_x..z, as `dcmimu simulate`
+writes them, also the bias error). A directory means every such file in it.
 \b
 Per file and estimator: inclination RMSE and yaw-change RMSE (deg; the heading offset at
 the first evaluated sample removed, so a 6-axis filter's relative yaw can be compared),
@@ -587,8 +592,8 @@ manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried a
 up to 2 %), industrial (factory-calibrated, offsets up to 0.2 deg/s).
 \b
 CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2), temp
-(C), ref_qw..ref_qz (true orientation, sensor to navigation, z up), movement. The true gyro
-bias is printed.
+(C), ref_qw..ref_qz (true orientation, sensor to navigation, z up), movement, true_bias_x..z
+(rad/s; `dcmimu benchmark files` then gives the bias error). The true gyro bias is printed.
 """
 
 
@@ -664,7 +669,7 @@ def _write_simulation(s, output: str, bias_deg_s: float) -> None:
     if output.lower().endswith((".h5", ".hdf5", ".hdf")):
         s.write_hdf5(output)
     else:
-        write_recording_csv(output, s.t, s.gyr, s.acc, s.temperature, s.quat, s.movement)
+        write_recording_csv(output, s.t, s.gyr, s.acc, s.temperature, s.quat, s.movement, s.gyr_bias_true)
     click.echo(f"wrote {output}: {len(s.t)} samples, {s.t[-1]:.1f} s, device {s.device.name}", err=True)
     b = np.degrees(np.atleast_2d(s.gyr_bias_true))
     click.echo("true gyro bias [deg/s, x y z]: " + ", ".join(f"{v:+.3f}" for v in b[0])

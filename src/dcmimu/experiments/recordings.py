@@ -103,7 +103,8 @@ class Score:
 def case_from_file(path: str | pathlib.Path, *, topic: Optional[str] = None) -> Case:
     """A :class:`Case` from any file :func:`dcmimu.io.read` reads that carries a reference
     orientation: BROAD HDF5/MAT (``opt_quat``, movement phase), ROS bags (the Imu messages'
-    orientation), ULogs (``vehicle_attitude``) or CSVs with ref_qw, ref_qx, ref_qy, ref_qz."""
+    orientation), ULogs (``vehicle_attitude``) or CSVs with ref_qw, ref_qx, ref_qy, ref_qz
+    (and, from a simulation, the true bias true_bias_x..z: the bias-error columns)."""
     from dcmimu.io import read
 
     p = pathlib.Path(path)
@@ -116,7 +117,7 @@ def case_from_file(path: str | pathlib.Path, *, topic: Optional[str] = None) -> 
     mask = rec.movement if rec.movement is not None else np.ones(n, dtype=bool)
     start = float(t[int(np.argmax(mask))] - t[0]) if mask.any() else 0.0
     return Case(p.name, np.ascontiguousarray(rec.gyr), np.ascontiguousarray(rec.acc), np.asarray(t, dtype=float),
-                rec.ref_quat, mask, None, start)
+                rec.ref_quat, mask, rec.gyr_bias_true, start)
 
 
 def case_from_simulation(name: str, sim) -> Case:

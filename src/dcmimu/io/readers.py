@@ -37,6 +37,8 @@ _ROLE_PATTERNS = {
     "movement": r"(movement|moving|evaluate)",
     "mx": r"(m|mag|magn|magnetometer|compass)x", "my": r"(m|mag|magn|magnetometer|compass)y",
     "mz": r"(m|mag|magn|magnetometer|compass)z",
+    # optional true gyroscope bias (simulations: dcmimu simulate writes true_bias_x..z)
+    "bx": r"(true|truth)(gyr|gyro)?biasx", "by": r"(true|truth)(gyr|gyro)?biasy", "bz": r"(true|truth)(gyr|gyro)?biasz",
 }
 ROLES = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 
@@ -68,6 +70,9 @@ class Recording:
         Magnetometer, µT, sensor frame; one row per IMU sample, NaN where the magnetometer
         (often slower) has no sample: each of its samples sits at the first IMU sample at or
         after its timestamp (:func:`align_to_imu`).
+    gyr_bias_true : (N, 3) ndarray or None
+        The true gyroscope bias, rad/s, when the file has it (a simulation: CSV columns
+        true_bias_x, true_bias_y, true_bias_z, as ``dcmimu simulate`` writes them).
     """
 
     gyr: np.ndarray
@@ -80,6 +85,7 @@ class Recording:
     source: str = ""
     t_ns: Optional[np.ndarray] = None
     mag: Optional[np.ndarray] = None
+    gyr_bias_true: Optional[np.ndarray] = None
 
     def __len__(self) -> int:
         return self.gyr.shape[0]
@@ -400,6 +406,10 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
             from_header.append(f"magnetometer in {mu}")
     elif mag_unit is not None:
         raise InputError(f"{p}: mag_unit given (CLI: --mag-unit) but no magnetometer columns (mx, my, mz) found")
+    btrue = None
+    if all(k in idx for k in ("bx", "by", "bz")):  # in the header's unit, else the gyroscope's
+        bu, _ = _resolve_unit(p, "gyr", None, header, [idx["bx"], idx["by"], idx["bz"]], "--gyr-unit", gu)
+        btrue = data[:, [idx["bx"], idx["by"], idx["bz"]]] * GYR_UNITS[bu]
     ref = mov = None
     if all(k in idx for k in ("rw", "rx", "ry", "rz")):
         ref = data[:, [idx["rw"], idx["rx"], idx["ry"], idx["rz"]]]
@@ -407,7 +417,7 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
     keep = _repeated_times(p, t)
     if keep is not None:
         gyr, acc, t = gyr[keep], acc[keep], t[keep]
-        t_ns, temp, ref, mov, mag = (None if a is None else a[keep] for a in (t_ns, temp, ref, mov, mag))
+        t_ns, temp, ref, mov, mag, btrue = (None if a is None else a[keep] for a in (t_ns, temp, ref, mov, mag, btrue))
     # units that neither an option nor the header gave: the SI defaults, said so (the reader's
     # plausibility checks warn when the data do not look like them)
     assumed = ([f"gyroscope {gu}"] if gyr_unit is None and not g_hdr else []) \
@@ -424,7 +434,7 @@ def _read_csv(p, columns, gyr_unit, acc_unit, time_unit, delimiter=None, skip_ro
         layout.update(delim=delim, idx=idx, width=width, gs=gs, as_=as_, ts=ts, t_int=t_ns is not None,
                       ms=MAG_UNITS[mu] if mag is not None else None,
                       lines_before_data=int(skip_rows) + first_data, source=src)
-    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns, mag)
+    return Recording(gyr, acc, t, None, temp, ref, mov, src, t_ns, mag, btrue)
 
 
 def _numeric(row) -> bool:

@@ -142,11 +142,13 @@ def write_hdf5(path, gyr, acc, rate: float, ref_quat=None, movement=None, temper
             f.attrs["source"] = source
 
 
-def write_recording_csv(path, t, gyr, acc, temperature=None, ref_quat=None, movement=None) -> None:
+def write_recording_csv(path, t, gyr, acc, temperature=None, ref_quat=None, movement=None,
+                        gyr_bias_true=None) -> None:
     """Write an IMU recording as CSV that :func:`dcmimu.io.read` reads back: t (s), gx..gz
     (rad/s), ax..az (m/s²), each with its unit in the header ("gx (rad/s)"), and optionally
-    temp (°C), ref_qw..ref_qz (reference orientation) and movement (1 where errors are
-    evaluated)."""
+    temp (°C), ref_qw..ref_qz (reference orientation), movement (1 where errors are
+    evaluated) and true_bias_x..z (rad/s, the true gyroscope bias of a simulation: (3,) or
+    (N, 3))."""
     cols = [np.asarray(t, dtype=float)[:, None], np.asarray(gyr, dtype=float), np.asarray(acc, dtype=float)]
     names = ["t (s)"] + [f"g{a} (rad/s)" for a in "xyz"] + [f"a{a} (m/s2)" for a in "xyz"]
     if temperature is not None:
@@ -158,4 +160,7 @@ def write_recording_csv(path, t, gyr, acc, temperature=None, ref_quat=None, move
         if movement is not None:
             cols.append(np.asarray(movement, dtype=float)[:, None])
             names.append("movement")
+    if gyr_bias_true is not None:
+        cols.append(np.broadcast_to(np.asarray(gyr_bias_true, dtype=float), (len(cols[0]), 3)))
+        names += [f"true_bias_{a} (rad/s)" for a in "xyz"]
     np.savetxt(path, np.hstack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.10g")
