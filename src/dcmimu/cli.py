@@ -237,6 +237,12 @@ def _lazy_progress(desc: str):
     return cb, close
 
 
+def _bias_line(b: np.ndarray, sd: np.ndarray, frame: str = "enu") -> str:
+    """The summary line of a gyro bias and its 1-sigma (deg/s, in ``frame``'s body axes)."""
+    return (f"gyro bias at the end [deg/s, {'FRD' if frame == 'ned' else 'FLU'} body axes]: "
+            + ", ".join(f"{ax} {v:+.3f} +- {e:.3f}" for ax, v, e in zip("xyz", b, sd)))
+
+
 #: Subcommands that run the compiled filter (and so compile it on a machine's first run).
 _FILTER_COMMANDS = {"run", "demo", "benchmark", "batch", "reproduce", "tune"}
 
@@ -318,9 +324,8 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
             from dcmimu.orientation import body_matrix
 
             B = body_matrix(frame)
-            b, sd = np.degrees(B @ sm["gyr_bias"]), np.degrees(np.abs(B) @ sm["gyr_bias_std"])
-            click.echo(f"gyro bias at the end [deg/s, {'FRD' if frame == 'ned' else 'FLU'} body axes]: "
-                       + ", ".join(f"{ax} {v:+.3f} +- {e:.3f}" for ax, v, e in zip("xyz", b, sd)), err=True)
+            b = np.degrees(B @ sm["gyr_bias"])
+            click.echo(_bias_line(b, np.degrees(np.abs(B) @ sm["gyr_bias_std"]), frame), err=True)
             if rec is not None and rec.gyr_bias_true is not None:  # a simulation that carries its truth
                 bt = np.degrees(B @ rec.gyr_bias_true[-1])
                 click.echo("  true (from the file): " + ", ".join(f"{ax} {v:+.3f}" for ax, v in zip("xyz", bt))
@@ -367,9 +372,7 @@ def demo(plot) -> None:
             click.echo("  (default+mag: absolute heading from the magnetometer, no offset removed; the others'\n"
                        "   relative yaw is compared after removing its offset at the first moving sample)")
         res = d.results["default"]
-        b, sd = np.degrees(res.bias[-1]), np.degrees(res.bias_std[-1])
-        click.echo("  gyro bias at the end [deg/s, FLU body axes]: "
-                   + ", ".join(f"{ax} {v:+.3f} +- {e:.3f}" for ax, v, e in zip("xyz", b, sd)))
+        click.echo("  " + _bias_line(np.degrees(res.bias[-1]), np.degrees(res.bias_std[-1])))
         if res.gyr_scale is not None:
             click.echo("  gyro scale-factor error estimate [%, + = reads high]: " + ", ".join(f"{100 * v:+.2f}" for v in res.gyr_scale))
         plot_result(res, plot, ref_quat=rec.ref_quat, title="dcmimu demo: BROAD trial 02 excerpt", credit=CREDIT)
