@@ -11,9 +11,11 @@ multirotor, handheld; consumer and industrial grade; 30-1000 Hz; seed 0). Per ca
 inclination RMSE, yaw-change RMSE (deg), yaw drift (deg/min: the slope of the unwrapped
 heading error, which keeps telling filters apart where the yaw-change RMSE saturates near
 104 deg) and the largest bias error after the first 10 s of motion (deg/s; simulations) or
-the largest |bias| (bags). Then, per variant of Params(), the same over all cases,
-summarised: on how many simulated cases it is at least as good as VQF (inclination, yaw
-change, yaw drift), the median and worst bias error, and BROAD (shared nine trials):
+the largest |bias| (bags). Also the handhelds logged from 3 s on, already turning (no rest
+to learn the bias from; named ...-from3s). Then, per variant of Params(), the same over all
+cases, summarised: on how many simulated cases it is at least as good as VQF (inclination,
+yaw change, yaw drift; the handhelds from motion counted apart: inclination and worst bias
+error), the median and worst bias error, and BROAD (shared nine trials):
 mean inclination cold, with +7 deg/s cold, and from the first moving sample with +2 and +7
 deg/s.
 """
@@ -37,7 +39,8 @@ def variants() -> list[tuple[str, Params]]:
     return [
         ("Params() (default)", D),
         ("  no start window (start=None)", D.replace(start=None)),
-        ("  start window 0.5 s", D.replace(start=D.start.replace(window_s=0.5))),
+        ("  start window 0.25 s (before)", D.replace(start=D.start.replace(window_s=0.25))),
+        ("  start window 1 s", D.replace(start=D.start.replace(window_s=1.0))),
         ("  no slow-innov. R (slow_innovation=None)", D.replace(slow_innovation=None)),
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
@@ -119,7 +122,8 @@ def main() -> None:
         except Exception as exc:  # the bags need the ros extra
             print(f"(shared bags skipped: {exc})")
     sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"), seeds=seeds)
-    cases += sims
+    moving = rb.platform_cases(("handheld",), rates, ("consumer", "industrial"), seeds=seeds, start_s=3.0)
+    cases += sims + moving
     vqf = rb.estimators(["vqf"])
     if not vqf:
         print("VQF is not installed (pip install 'dcmimu[compare]'); no comparison column")
@@ -132,33 +136,37 @@ def main() -> None:
         return f"{s.inclination:6.2f} {s.yaw_change:6.1f} {s.yaw_drift:6.1f} {b:5.2f}"
 
     show = ["Params() (default)", "Params.paper()"] + list(vqf)
-    print(f"{'case':<32}" + "".join(f"{n[:26]:>29}" for n in show))
-    print(f"{'':<32}" + "".join(f"{'incl  yaw  drift  bias':>29}" for _ in show))
+    print(f"{'case':<40}" + "".join(f"{n[:26]:>29}" for n in show))
+    print(f"{'':<40}" + "".join(f"{'incl  yaw  drift  bias':>29}" for _ in show))
     for c in tab.cases:
-        print(f"{c[:31]:<32}" + "".join(f"{cell(tab.scores[c][n]):>29}" for n in show))
+        print(f"{c[:39]:<40}" + "".join(f"{cell(tab.scores[c][n]):>29}" for n in show))
     print()
     sim_names = [c.name for c in sims]
+    mov_names = [c.name for c in moving]
     print(f"{'variant':<42}{'incl<=VQF':>10}{'yaw<=VQF':>10}{'drift<=VQF':>11}{'b err med':>10}{'worst':>8}"
-          "   bags incl/yaw/|b|max")
+          f"{'from motion':>14}   bags incl/yaw/|b|max")
     for name, p in variants():
         if vqf:
             inc = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in sim_names)
             yaw = sum(tab.scores[c][name].yaw_change <= tab.scores[c]["vqf"].yaw_change for c in sim_names)
             dri = sum(tab.scores[c][name].yaw_drift <= tab.scores[c]["vqf"].yaw_drift for c in sim_names)
+            mov = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in mov_names)
         else:
-            inc = yaw = dri = -1
+            inc = yaw = dri = mov = -1
         be = [tab.scores[c][name].bias_error for c in sim_names]
+        mb = max(tab.scores[c][name].bias_error for c in mov_names)
         bags = " ".join(f"{tab.scores[c][name].inclination:.2f}/{tab.scores[c][name].yaw_change:.1f}/"
                         f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in sim_names)
         print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{dri:>8}/{len(sim_names):<2}"
-              f"{np.median(be):>10.2f}{max(be):>8.2f}   "
+              f"{np.median(be):>10.2f}{max(be):>8.2f}{mov:>6}/{len(mov_names):<2} {mb:>4.2f}   "
               f"{bags}", flush=True)
         print(f"{'':<42}{broad_means(p)}", flush=True)
     if vqf:
         be = [tab.scores[c]["vqf"].bias_error for c in sim_names]
         bags = " ".join(f"{tab.scores[c]['vqf'].inclination:.2f}/{tab.scores[c]['vqf'].yaw_change:.1f}/"
                         f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in sim_names)
-        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}   {bags}")
+        mb = max(tab.scores[c]["vqf"].bias_error for c in mov_names)
+        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}{'':>9} {mb:>4.2f}   {bags}")
 
 
 if __name__ == "__main__":

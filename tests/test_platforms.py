@@ -277,6 +277,39 @@ def test_the_follow_weight_is_meaningful_from_the_first_windows(rate):
     assert np.mean(held[int(rate):]) < 0.05
 
 
+def test_a_recording_started_later_is_the_tail_of_the_whole():
+    """platform_recording(start_s=3) is the same draw logged from 3 s on: every array the
+    tail of the full recording's, times from zero, the truth still consistent."""
+    full = platform_recording("handheld", 50.0, "consumer", seed=1, duration_s=20.0)
+    late = platform_recording("handheld", 50.0, "consumer", seed=1, duration_s=20.0, start_s=3.0)
+    k = 150
+    assert len(late.t) == len(full.t) - k and late.t[0] == 0.0
+    assert np.allclose(late.t, full.t[k:] - full.t[k], atol=1e-12)
+    for a, b in ((late.gyr, full.gyr), (late.acc, full.acc), (late.quat, full.quat),
+                 (late.gyr_bias_true, full.gyr_bias_true), (late.truth.f_body, full.truth.f_body)):
+        assert np.array_equal(a, b[k:])
+    assert late.movement.all() and not full.movement[:100].any()
+    with pytest.raises(InputError, match="leaves no recording"):
+        platform_recording("handheld", 50.0, seed=1, duration_s=20.0, start_s=25.0)
+    with pytest.raises(InputError, match="non-negative"):
+        full.after(-1.0)
+
+
+@pytest.mark.parametrize("rate", [30.0, 1000.0])
+def test_the_start_window_spans_a_step_so_a_start_in_motion_does_not_become_a_bias(rate):
+    """A handheld logged only once it is carried and turned (from 3 s on, industrial part:
+    its true offsets 0.1-0.2 deg/s). The start window's mean must span the slowest motion it
+    averages out: over 0.5 s (a step cycle) c starts within about a degree, over the former
+    0.25 s it starts 5 deg off and the bias takes up part of that error (measured: inclination
+    0.34-0.35 deg against 0.63-0.67, bias error after 10 s 0.18-0.19 deg/s against 0.43-0.44;
+    VQF 2.1.2 0.31-0.33 deg and 0.09 deg/s)."""
+    sim = platform_recording("handheld", rate, "industrial", seed=0, start_s=3.0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    short = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"start.window_s": 0.25}))
+    assert _inclination_rmse(on, sim) < 0.45 < 0.55 < _inclination_rmse(short, sim)
+    assert _bias_error_after(on, sim, 10.0) < 0.3 < 0.35 < _bias_error_after(short, sim, 10.0)
+
+
 @pytest.mark.parametrize("rate", [30.0, 100.0, 1000.0])
 def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
     """Industrial multirotor (its accelerometer reads the thrust along body z: it does not

@@ -534,6 +534,7 @@ EXAMPLES_PLATFORMS = """
 Examples:
   dcmimu benchmark platforms
   dcmimu benchmark platforms --platforms vehicle --rates 30,50 --grades consumer --plot --out sim/
+  dcmimu benchmark platforms --platforms handheld --start 3   # logged once already moving
 \b
 Simulated platforms (dcmimu.simulate.platforms) with exact truth: a ground vehicle moving
 from t = 0 (loops and figure-eights at 2-5 m/s2 lateral acceleration, braking, one stop,
@@ -541,6 +542,8 @@ engine and road vibration), a multirotor (hover with motor vibration, then aggre
 flight) and a handheld sensor (turned in every direction while walking). Sensor grades:
 consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s) and industrial. Besides the
 errors, the bias error after the first 10 s of motion and beyond the true offset's size.
+--start S cuts the first S seconds of every trajectory: a log that begins in motion (the
+handheld is past its 2 s rest and its pick-up at 3 s).
 """
 
 
@@ -552,8 +555,12 @@ errors, the bias error after the first 10 s of motion and beyond the true offset
 @click.option("--estimators", default="dcmimu,dcmimu-paper,vqf", show_default=True)
 @click.option("--out", "out", type=click.Path(file_okay=False), help="Write platforms.csv and platforms.json here.")
 @click.option("--plot", is_flag=True, help="With --out: one figure per case.")
-def platforms(platforms, rates, grades, seeds, estimators, out, plot) -> None:
+@click.option("--start", "start", type=float, default=0.0, show_default=True,
+              help="Seconds of each trajectory before the log begins (3: a handheld already moving).")
+def platforms(platforms, rates, grades, seeds, estimators, out, plot, start) -> None:
     """Errors of each estimator on simulated vehicles, multirotors and handheld sensors."""
+    import math
+
     from dcmimu.experiments import recordings as rb
 
     with _user_errors():
@@ -562,8 +569,10 @@ def platforms(platforms, rates, grades, seeds, estimators, out, plot) -> None:
             ss = [int(s) for s in seeds.split(",") if s.strip()]
         except ValueError:
             raise InputError("--rates takes numbers and --seeds integers, comma-separated") from None
+        if not (start >= 0 and math.isfinite(start)):
+            raise InputError("--start must be a non-negative number of seconds")
         cases = rb.platform_cases([p.strip() for p in platforms.split(",") if p.strip()], rs,
-                                  [g.strip() for g in grades.split(",") if g.strip()], ss)
+                                  [g.strip() for g in grades.split(",") if g.strip()], ss, start_s=start)
         _recording_benchmark(cases, estimators, out, plot, "platforms")
 
 
@@ -591,7 +600,7 @@ Platforms (with --grade instead of --device; dcmimu.simulate.platforms): vehicle
 from the first sample: loops and figure-eights at 2-5 m/s^2, braking, a 6 s stop, engine
 and road vibration; 150 s), multirotor (hover with motor vibration, then aggressive
 manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried at a walk;
-120 s). Grades: consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors
+120 s). --start S logs from S s on (handheld --start 3: a sensor already moving). Grades: consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors
 up to 2 %), industrial (factory-calibrated, offsets up to 0.2 deg/s).
 \b
 CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2), temp
@@ -616,7 +625,9 @@ CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2
 @click.option("--duration", type=float, help="Length in s (random: 60, warmup: 2400).")
 @click.option("--temperature", type=float, default=25.0, show_default=True, help="C, for poses and turntable.")
 @click.option("--pose", help="warmup: roll,pitch of the static sensor in degrees (e.g. 0,-90 for x up).")
-def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, duration, temperature, pose) -> None:
+@click.option("--start", "start", type=float, default=0.0, show_default=True,
+              help="Platforms: seconds of the trajectory before the log begins (handheld 3: already moving).")
+def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, duration, temperature, pose, start) -> None:
     """Write a simulated recording with its exact truth."""
     import math
 
@@ -635,8 +646,12 @@ def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, durati
                              "--jitter or --drop")
         if not platform and grade:
             raise InputError(f"--grade is for the platforms ({', '.join(sim.PLATFORMS)}); {test} takes --device")
+        if not (start >= 0 and math.isfinite(start)):
+            raise InputError("--start must be a non-negative number of seconds")
+        if start and not platform:
+            raise InputError(f"--start is for the platforms ({', '.join(sim.PLATFORMS)})")
         if platform:
-            s = sim.platform_recording(test, rate, grade or "consumer", seed=seed, duration_s=duration)
+            s = sim.platform_recording(test, rate, grade or "consumer", seed=seed, duration_s=duration, start_s=start)
             _write_simulation(s, output, bias)
             return
         if test == "rotation":

@@ -507,7 +507,7 @@ class SlowInnovation(_Group):
 
 @dataclass(frozen=True)
 class Start(_Group):
-    """The first fraction of a second: c from the mean of the accelerometer samples so far
+    """The first half second: c from the mean of the accelerometer samples so far
     (paper: c from the first sample, then the update; needs ``lowpass``, whose mean it takes).
 
     One sample is a poor start where the sensor vibrates or moves: under a multirotor's motor
@@ -523,12 +523,20 @@ class Start(_Group):
     Attributes
     ----------
     window_s : float
-        Seconds of accelerometer data (default 0.25: at 30 Hz eight samples, at 1 kHz 250;
-        long windows keep the bias from being learnt meanwhile, and a large bias turns the
-        older samples of the mean by a wrong angle, 0.9° over 0.25 s at 7 °/s).
+        Seconds of accelerometer data (default 0.5: at 30 Hz 15 samples, at 1 kHz 500). The
+        mean must span the slowest motion it is to average out: vibration (≥ 20 Hz) averages
+        out over any of these windows, but a hand's or a walker's acceleration (0.3–3 Hz; a
+        step cycle at 1.8 Hz lasts 0.55 s) does not over 0.25 s. A recording that starts while
+        the sensor is carried and turned then hands a c several degrees off to the update,
+        and the bias takes up part of that error (simulated handheld started in motion,
+        industrial part: inclination 0.66° at 0.25 s, 0.35° at 0.5 s, VQF 0.32°;
+        ``benchmarks/platforms.py``). Longer windows keep the bias from being learnt
+        meanwhile, and a large bias turns the older samples of the mean by a wrong angle
+        (1.75° over 0.5 s at 7 °/s): BROAD from motion with +7 °/s 2.01° → 2.05° at 0.5 s,
+        2.18° at 1 s.
     """
 
-    window_s: float = 0.25
+    window_s: float = 0.5
 
     SWITCH: ClassVar[str] = "window_s"
     OFF: ClassVar[dict] = dict(window_s=0.0)

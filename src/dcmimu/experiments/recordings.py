@@ -311,15 +311,17 @@ def _fmt(v: float, spec: str) -> str:
 
 
 def format_table(tab: Table) -> str:
-    """Plain text: per case, one line per estimator."""
+    """Plain text: per case, one line per estimator (the case column as wide as the longest
+    name, at least 34 and at most 60 characters)."""
+    w = min(60, max([34] + [len(c) + 1 for c in tab.cases]))
     lines = ["inclination and yaw-change RMSE (deg); yaw drift (deg/min); largest |bias| per axis (deg/s) "
              "and when (s); bias error after 10 s of motion and beyond the true offset (deg/s, simulations)",
-             f"{'case':<34}{'estimator':<15}{'incl':>7}{'yaw chg':>9}{'drift':>8}   {'max |b| x, y, z (at s)':<40}"
+             f"{'case':<{w}}{'estimator':<15}{'incl':>7}{'yaw chg':>9}{'drift':>8}   {'max |b| x, y, z (at s)':<40}"
              f"{'b err':>7}{'excess':>8}"]
     for c in tab.cases:
         for e, s in tab.scores[c].items():
             bm = ", ".join(f"{_fmt(b, '.2f')} ({_fmt(t, '.0f')})" for b, t in zip(s.bias_max, s.bias_max_t))
-            lines.append(f"{c[:33]:<34}{e:<15}{_fmt(s.inclination, '.2f'):>7}{_fmt(s.yaw_change, '.2f'):>9}"
+            lines.append(f"{c[:w - 1]:<{w}}{e:<15}{_fmt(s.inclination, '.2f'):>7}{_fmt(s.yaw_change, '.2f'):>9}"
                          f"{_fmt(s.yaw_drift, '.1f'):>8}   "
                          f"{bm:<40}{_fmt(s.bias_error, '.2f'):>7}{_fmt(s.bias_excess, '.2f'):>8}")
     return "\n".join(lines)
@@ -389,16 +391,18 @@ def plot_case(case: Case, outputs: dict[str, Output], path: str | pathlib.Path) 
 
 
 def platform_cases(platforms: Sequence[str], rates: Sequence[float], grades: Sequence[str],
-                   seeds: Sequence[int] = (0,)) -> list[Case]:
+                   seeds: Sequence[int] = (0,), start_s: float = 0.0) -> list[Case]:
     """Simulated cases (:func:`dcmimu.simulate.platforms.platform_recording`), named
-    ``platform-grade-rateHz-sSEED``."""
+    ``platform-grade-rateHz-sSEED``; with ``start_s`` > 0 logged from that time on, named
+    ``...-sSEED-fromSTARTs``."""
     from dcmimu.simulate.platforms import platform_recording
 
     out = []
+    tail = f"-from{start_s:g}s" if start_s else ""
     for pl in platforms:
         for g in grades:
             for r in rates:
                 for s in seeds:
-                    sim = platform_recording(pl, float(r), g, seed=int(s))
-                    out.append(case_from_simulation(f"{pl}-{g}-{r:g}Hz-s{s}", sim))
+                    sim = platform_recording(pl, float(r), g, seed=int(s), start_s=float(start_s))
+                    out.append(case_from_simulation(f"{pl}-{g}-{r:g}Hz-s{s}{tail}", sim))
     return out

@@ -11,7 +11,9 @@ built from its physics, not from random rotations:
   accelerometer sees the thrust along body z plus drag, as a real multirotor's does: the
   horizontal acceleration that tilting produces hides gravity's direction;
 - **handheld** (:func:`handheld`): picked up after 2 s at rest, then turned in every
-  direction (up to about 150 °/s) and carried at a walking pace (steps at 1.8 Hz).
+  direction (up to about 150 °/s) and carried at a walking pace (steps at 1.8 Hz);
+  ``platform_recording(..., start_s=3.0)`` is the same sensor logged only once it moves (a
+  wearable, a phone already in hand).
 
 :func:`platform_recording` measures a platform with a sensor grade (:data:`GRADES`:
 ``"consumer"``, MPU-6050-like, zero-rate offsets up to ±5 °/s; ``"industrial"``) and the
@@ -297,9 +299,12 @@ def platform_truth(platform: str, rate: float, *, seed: int = 0, duration_s: Opt
 
 
 def platform_recording(platform: str, rate: float, grade: str = "consumer", *, seed: int = 0,
-                       duration_s: Optional[float] = None) -> Simulation:
+                       duration_s: Optional[float] = None, start_s: float = 0.0) -> Simulation:
     """``platform`` at ``rate`` Hz measured by a part of ``grade`` (drawn with ``seed``), with
-    the platform's vibration. ``Simulation.gyr_bias_true`` is the bias actually added."""
+    the platform's vibration. ``Simulation.gyr_bias_true`` is the bias actually added.
+    ``start_s`` > 0: the log begins that many seconds into the trajectory
+    (:meth:`Simulation.after`; e.g. 3 s for a handheld already turning, past its rest and
+    pick-up), the same draw otherwise."""
     if grade not in GRADES:
         raise InputError(f"unknown sensor grade {grade!r}; choose from {', '.join(GRADES)}")
     truth = platform_truth(platform, rate, seed=seed, duration_s=duration_s)
@@ -308,4 +313,5 @@ def platform_recording(platform: str, rate: float, grade: str = "consumer", *, s
     g, a = vibration(platform, truth.t, rate, seed=seed, moving=moving)
     from dataclasses import replace
 
-    return replace(sim, gyr=sim.gyr + g, acc=sim.acc + a)
+    sim = replace(sim, gyr=sim.gyr + g, acc=sim.acc + a)
+    return sim.after(start_s) if start_s else sim

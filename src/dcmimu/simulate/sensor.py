@@ -19,6 +19,7 @@ from typing import Optional
 
 import numpy as np
 
+from dcmimu.errors import InputError
 from dcmimu.simulate.trajectories import Truth
 
 _D = math.pi / 180.0
@@ -194,6 +195,24 @@ class Simulation:
 
         write_hdf5(path, self.gyr, self.acc, self.rate, self.quat, self.movement, self.temperature,
                    source=f"dcmimu.simulate, device {self.device.name}")
+
+    def after(self, start_s: float) -> "Simulation":
+        """The recording from ``start_s`` seconds on, as if logging had begun there (a sensor
+        already moving when the log starts): every array cut at the first sample at or after
+        ``start_s``, times counted from it."""
+        if not (math.isfinite(start_s) and 0.0 <= start_s):
+            raise InputError(f"start_s must be a non-negative number of seconds, got {start_s!r}")
+        k = int(np.searchsorted(self.t, self.t[0] + start_s - 1e-9))
+        if k >= len(self.t) - 1:
+            raise InputError(f"start_s = {start_s:g} s leaves no recording (it lasts "
+                             f"{self.t[-1] - self.t[0]:.3g} s)")
+        tr = self.truth
+        t0 = tr.t[k]
+        truth = replace(tr, t=tr.t[k:] - t0, quat=tr.quat[k:], rate=tr.rate[k:], f_body=tr.f_body[k:],
+                        acc_nav=tr.acc_nav[k:], movement=tr.movement[k:], temperature=tr.temperature[k:])
+        bias = None if self.gyr_bias_true is None else self.gyr_bias_true[k:]
+        return replace(self, t=self.t[k:] - self.t[k], gyr=self.gyr[k:], acc=self.acc[k:],
+                       temperature=self.temperature[k:], truth=truth, gyr_bias_true=bias)
 
     def with_gyr_bias(self, bias) -> "Simulation":
         """The same recording with a constant bias (rad/s, 3 values or a scalar) added to the gyroscope."""
