@@ -156,7 +156,7 @@ def main() -> None:
         be = [tab.scores[c][name].bias_error for c in sim_names]
         mb = max(tab.scores[c][name].bias_error for c in mov_names)
         bags = " ".join(f"{tab.scores[c][name].inclination:.2f}/{tab.scores[c][name].yaw_change:.1f}/"
-                        f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in sim_names)
+                        f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in sim_names and c not in mov_names)
         print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{dri:>8}/{len(sim_names):<2}"
               f"{np.median(be):>10.2f}{max(be):>8.2f}{mov:>6}/{len(mov_names):<2} {mb:>4.2f}   "
               f"{bags}", flush=True)
@@ -164,7 +164,7 @@ def main() -> None:
     if vqf:
         be = [tab.scores[c]["vqf"].bias_error for c in sim_names]
         bags = " ".join(f"{tab.scores[c]['vqf'].inclination:.2f}/{tab.scores[c]['vqf'].yaw_change:.1f}/"
-                        f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in sim_names)
+                        f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in sim_names and c not in mov_names)
         mb = max(tab.scores[c]["vqf"].bias_error for c in mov_names)
         print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}{'':>9} {mb:>4.2f}   {bags}")
 

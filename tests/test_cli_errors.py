@@ -71,6 +71,10 @@ def cases(f):
         ["simulate", "vehicle", "--device", "A", "-o", str(d / "v.csv")],
         ["simulate", "rotation", "--grade", "consumer", "-o", str(d / "r.csv")],
         ["simulate", "handheld", "--duration", "5", "-o", str(d / "h.csv")],
+        ["simulate", "rotation", "--start", "3", "-o", str(d / "r.csv")],
+        ["simulate", "handheld", "--start", "-1", "-o", str(d / "h.csv")],
+        ["simulate", "handheld", "--duration", "20", "--start", "30", "-o", str(d / "h.csv")],
+        ["benchmark", "platforms", "--start", "nan"],
         ["calibrate", "accel", str(csv), "-o", str(missing / "cal.json")],
         ["batch", str(csv), "--out", str(d / "bout"), "--dask", "notaurl"],
     ]

@@ -101,6 +101,9 @@ def test_cli_files_and_platforms(sim, tmp_path):
     res = r.invoke(main, ["benchmark", "platforms", "--platforms", "handheld", "--rates", "30", "--grades",
                           "industrial", "--estimators", "dcmimu"])
     assert res.exit_code == 0 and "handheld-industrial-30Hz-s0" in res.output
+    res = r.invoke(main, ["benchmark", "platforms", "--platforms", "handheld", "--rates", "30", "--grades",
+                          "industrial", "--estimators", "dcmimu", "--start", "3"])
+    assert res.exit_code == 0 and "handheld-industrial-30Hz-s0-from3s" in res.output, res.output
     # user mistakes: one line, exit 2
     no_ref = tmp_path / "plain.csv"
     np.savetxt(no_ref, np.column_stack((sim.t, sim.gyr, sim.acc)), delimiter=",", header="t,gx,gy,gz,ax,ay,az",

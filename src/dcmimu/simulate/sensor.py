@@ -201,10 +201,10 @@ class Simulation:
         already moving when the log starts): every array cut at the first sample at or after
         ``start_s``, times counted from it."""
         if not (math.isfinite(start_s) and 0.0 <= start_s):
-            raise InputError(f"start_s must be a non-negative number of seconds, got {start_s!r}")
+            raise InputError(f"the start must be a non-negative number of seconds, got {start_s!r}")
         k = int(np.searchsorted(self.t, self.t[0] + start_s - 1e-9))
         if k >= len(self.t) - 1:
-            raise InputError(f"start_s = {start_s:g} s leaves no recording (it lasts "
+            raise InputError(f"a start {start_s:g} s in leaves no recording (it lasts "
                              f"{self.t[-1] - self.t[0]:.3g} s)")
         tr = self.truth
         t0 = tr.t[k]
