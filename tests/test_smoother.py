@@ -133,44 +133,6 @@ def test_the_two_filter_pass_gains_on_a_vehicle_where_the_rts_pass_does_not():
         F.fuse_two = orig
 
 
-def test_turning_back_inverts_the_trajectory():
-    """_turned_back carries the true gravity direction back along the true rates to where it
-    was (the truth's own rotation, an independent path)."""
-    from dcmimu.filter import _turned_back
-    from dcmimu.simulate.platforms import platform_recording
-
-    sim = platform_recording("handheld", 200.0, "industrial", seed=0, start_s=3.0, duration_s=20.0)
-    w, x, y, z = sim.quat.T
-    c = np.column_stack((2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
-    k = 200
-    back = _turned_back(c[k], sim.truth.rate[1:k + 1], sim.dt[1:k + 1])
-    assert np.degrees(np.arccos(min(1.0, back @ c[0]))) < 1e-4
-    assert np.degrees(np.arccos(min(1.0, c[k] @ c[0]))) > 5.0  # it did turn
-
-
-def test_the_smoothers_passes_start_from_the_start_window_turned_back(monkeypatch):
-    """A handheld logged while already moving, at 1 kHz: the forward filter's start window
-    (0.5 s, 500 steps without an update) leaves the RTS pass's first c 2.3 deg off, and the
-    forward pass seeded with it stays off for seconds. Seeded instead with the RTS c at the
-    window's end turned back by the gyroscope, the smoother's first second is at 0.26 deg
-    (offline VQF 0.43) and the first 40 s at 0.11 (0.12); seeded at the first sample (the
-    mechanism removed) 1.10 and 0.43."""
-    import dcmimu.filter as F
-    from dcmimu.simulate.platforms import platform_recording
-
-    sim = platform_recording("handheld", 1000.0, "industrial", seed=0, start_s=3.0, duration_s=40.0)
-
-    def first_and_all():
-        q = estimate(sim.gyr, sim.acc, t=sim.t, smooth=True).quat
-        return rmse(q[:1000], sim.quat[:1000]).inclination, rmse(q, sim.quat).inclination
-
-    on = first_and_all()
-    monkeypatch.setattr(F, "_window_seconds", lambda cfg: 0.0)
-    off = first_and_all()
-    assert on[0] < 0.4 < 0.8 < off[0]
-    assert on[1] < 0.7 * off[1]
-
-
 @pytest.mark.parametrize("params", [Params(), Params(gyr_scale=None)], ids=["9 states", "6 states"])
 def test_backward_pass_matches_plain_numpy_rts(sim, params):
     n = 1500

@@ -616,7 +616,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress, method="two-filter") -> Res
     if method == "two-filter":
         if progress is not None:
             progress(n // 2, n)
-        xs[:, :3] = _two_filter(params, g, a, h, xs, pd, progress, n // 2, _window_seconds(cfg))
+        xs[:, :3] = _two_filter(params, g, a, h, xs, pd, progress, n // 2)
     cs = np.empty((n, 2))
     _sm_yaw_pass(xs, g, h, status, cs)
     if progress is not None:
@@ -631,33 +631,7 @@ def _smooth(st, cfg, params, g, a, h, cov, progress, method="two-filter") -> Res
     )
 
 
-def _window_seconds(cfg: np.ndarray) -> float:
-    """Seconds of accelerometer data the forward filter spent in its start window (0: none)."""
-    on = cfg[_k.C_START_S] > 0.0 and cfg[_k.C_ACC_LP_S] > 0.0 and cfg[_k.C_INIT_ACCEL] != 0.0
-    return float(cfg[_k.C_START_S]) if on else 0.0
-
-
-def _turned_back(c: np.ndarray, rate: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """The unit vector c (gravity in the sensor frame after the last row) carried back over the
-    rows of ``rate`` (rad/s, the bias-corrected rate over each row's period ``h``) to where the
-    first row begins: c(k-1) = exp([ω_k h_k]×) c(k). Non-finite rows (skipped) turn nothing."""
-    x, y, z = (float(v) for v in c)
-    for j in range(rate.shape[0] - 1, -1, -1):
-        wx, wy, wz = (float(v) * float(h[j]) for v in rate[j])
-        th = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if not (th > 0.0 and math.isfinite(th)):
-            continue
-        ux, uy, uz = wx / th, wy / th, wz / th
-        cs, sn = math.cos(th), math.sin(th)
-        d = (ux * x + uy * y + uz * z) * (1.0 - cs)
-        x, y, z = (x * cs + (uy * z - uz * y) * sn + ux * d,
-                   y * cs + (uz * x - ux * z) * sn + uy * d,
-                   z * cs + (ux * y - uy * x) * sn + uz * d)
-    v = np.array([x, y, z])
-    return v / np.linalg.norm(v)
-
-
-def _two_filter(params, g, a, h, xs, pd, progress, done, window_s=0.0) -> np.ndarray:
+def _two_filter(params, g, a, h, xs, pd, progress, done) -> np.ndarray:
     """The DCM vector of the two-filter smoother: the filter run forward and on the time-reversed
     recording with the RTS pass's bias and scale errors given (not learnt), the two estimates
     combined per sample by their covariances (:func:`fuse_two`).
@@ -666,13 +640,7 @@ def _two_filter(params, g, a, h, xs, pd, progress, done, window_s=0.0) -> np.nda
     forward pass's c at the last (both with their variances), not from the accelerometer:
     started cold where a simulated industrial handheld's recording ends in motion, the
     reversed pass was 1.5° off in its first second and 0.8° over its first 10 s (0.06° once
-    warm). Where the forward filter began with a start window (``window_s`` seconds of
-    accelerometer data in which c was the samples' mean, not updated), the first sample's c is
-    the RTS pass's c at the window's end turned back by the gyroscope: inside the window
-    nothing else links c to what came after, and the RTS recursion, which adds its correction
-    and normalises at every step, shortens a correction of δ by about δ³/2 a step (at 1 kHz a
-    3.7° correction kept 2.1° over the 500 steps of a 0.5 s window, and the forward pass started
-    2.3° off)."""
+    warm)."""
     n = g.shape[0]
     k = xs[:, 6:9] if xs.shape[1] == 9 else 0.0
     rate = (1.0 - k) * (g - xs[:, 3:6])  # NaN rows stay NaN: skipped in both passes
@@ -685,13 +653,7 @@ def _two_filter(params, g, a, h, xs, pd, progress, done, window_s=0.0) -> np.nda
         gi[0] = 0.0  # the pass starts in the given state at that sample: nothing turns it before
         return _tilt_pass(p, gi, ai, hi)
 
-    c0, var0 = xs[0, :3], 0.5 * pd[0, :3].sum()
-    if window_s > 0.0:
-        used = np.isfinite(a).all(axis=1) & np.isfinite(g).all(axis=1)
-        kw = min(int(np.searchsorted(np.cumsum(np.where(used, h, 0.0)), window_s)), n - 1)
-        if kw > 0:
-            c0, var0 = _turned_back(xs[kw, :3], rate[1:kw + 1], h[1:kw + 1]), 0.5 * pd[kw, :3].sum()
-    cf, Pf = run(rate.copy(), a, h, c0, var0)
+    cf, Pf = run(rate.copy(), a, h, xs[0, :3], 0.5 * pd[0, :3].sum())
     if progress is not None:
         progress(done + n // 4, n)
     cb, Pb = run(*_reversed(rate, a, h), cf[-1], 0.5 * np.trace(Pf[-1]))
