@@ -299,8 +299,8 @@ def test_a_recording_started_later_is_the_tail_of_the_whole():
 def test_the_start_window_spans_a_step_so_a_start_in_motion_does_not_become_a_bias(rate):
     """A handheld logged only once it is carried and turned (from 3 s on, industrial part:
     its true offsets 0.1-0.2 deg/s). The start window's mean must span the slowest motion it
-    averages out: over 0.5 s (a step cycle) c starts within about a degree, over the former
-    0.25 s it starts 5 deg off and the bias takes up part of that error (measured: inclination
+    averages out: over 0.5 s (a step cycle) c starts 1.5 deg off, over the former 0.25 s
+    5 deg off, and the bias takes up part of that error (measured at 100 Hz; inclination
     0.34-0.35 deg against 0.63-0.67, bias error after 10 s 0.18-0.19 deg/s against 0.43-0.44;
     VQF 2.1.2 0.31-0.33 deg and 0.09 deg/s)."""
     sim = platform_recording("handheld", rate, "industrial", seed=0, start_s=3.0)

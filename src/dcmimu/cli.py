@@ -600,8 +600,9 @@ Platforms (with --grade instead of --device; dcmimu.simulate.platforms): vehicle
 from the first sample: loops and figure-eights at 2-5 m/s^2, braking, a 6 s stop, engine
 and road vibration; 150 s), multirotor (hover with motor vibration, then aggressive
 manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried at a walk;
-120 s). --start S logs from S s on (handheld --start 3: a sensor already moving). Grades: consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors
-up to 2 %), industrial (factory-calibrated, offsets up to 0.2 deg/s).
+120 s); --start S logs from S s on (handheld --start 3: a sensor already moving). Grades:
+consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors up to 2 %),
+industrial (factory-calibrated, offsets up to 0.2 deg/s).
 \b
 CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2), temp
 (C), ref_qw..ref_qz (true orientation, sensor to navigation, z up), movement, true_bias_x..z
