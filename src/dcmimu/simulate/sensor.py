@@ -14,7 +14,7 @@ per-sample standard deviation is density/√h.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Optional
 
 import numpy as np
@@ -206,18 +206,20 @@ class Simulation:
         if k >= len(self.t) - 1:
             raise InputError(f"a start {start_s:g} s in leaves no recording (it lasts "
                              f"{self.t[-1] - self.t[0]:.3g} s)")
-        tr = self.truth
-        t0 = tr.t[k]
-        truth = replace(tr, t=tr.t[k:] - t0, quat=tr.quat[k:], rate=tr.rate[k:], f_body=tr.f_body[k:],
-                        acc_nav=tr.acc_nav[k:], movement=tr.movement[k:], temperature=tr.temperature[k:])
-        bias = None if self.gyr_bias_true is None else self.gyr_bias_true[k:]
-        return replace(self, t=self.t[k:] - self.t[k], gyr=self.gyr[k:], acc=self.acc[k:],
-                       temperature=self.temperature[k:], truth=truth, gyr_bias_true=bias)
+        truth = _tail(self.truth, k)
+        return replace(_tail(self, k), truth=replace(truth, t=truth.t - truth.t[0]), t=self.t[k:] - self.t[k])
 
     def with_gyr_bias(self, bias) -> "Simulation":
         """The same recording with a constant bias (rad/s, 3 values or a scalar) added to the gyroscope."""
         b = np.broadcast_to(np.asarray(bias, dtype=float), (3,))
         return replace(self, gyr=self.gyr + b, gyr_bias_true=self.gyr_bias_true + b)
+
+
+def _tail(obj, k: int):
+    """The dataclass ``obj`` with every per-sample array field cut to rows k and after."""
+    n = len(obj.t)
+    return replace(obj, **{f.name: getattr(obj, f.name)[k:] for f in fields(obj)
+                           if isinstance(getattr(obj, f.name), np.ndarray) and getattr(obj, f.name).shape[:1] == (n,)})
 
 
 def _rotation(angles) -> np.ndarray:
