@@ -12,9 +12,11 @@ inclination RMSE, yaw-change RMSE (deg), yaw drift (deg/min: the slope of the un
 heading error, which keeps telling filters apart where the yaw-change RMSE saturates near
 104 deg) and the largest bias error after the first 10 s of motion (deg/s; simulations) or
 the largest |bias| (bags). Also the handhelds logged from 3 s on, already turning (no rest
-to learn the bias from; named ...-from3s). Then, per variant of Params(), the same over all
-cases, summarised: on how many simulated cases it is at least as good as VQF (inclination,
-yaw change, yaw drift; the handhelds from motion counted apart: inclination and worst bias
+to learn the bias from; named ...-from3s), and the multirotors logged from 30 s on, in the
+middle of their manoeuvres (a log begun, or a filter restarted, in flight: no hover to start
+from; ...-from30s). Then, per variant of Params(), the same over all cases, summarised: on how
+many simulated cases it is at least as good as VQF (inclination, yaw change, yaw drift; the
+handhelds from motion and the multirotors in flight counted apart: inclination and worst bias
 error), the median and worst bias error, and BROAD (shared nine trials):
 mean inclination cold, with +7 deg/s cold, and from the first moving sample with +2 and +7
 deg/s.
@@ -123,7 +125,8 @@ def main() -> None:
             print(f"(shared bags skipped: {exc})")
     sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"), seeds=seeds)
     moving = rb.platform_cases(("handheld",), rates, ("consumer", "industrial"), seeds=seeds, start_s=3.0)
-    cases += sims + moving
+    flying = rb.platform_cases(("multirotor",), rates, ("consumer", "industrial"), seeds=seeds, start_s=30.0)
+    cases += sims + moving + flying
     vqf = rb.estimators(["vqf"])
     if not vqf:
         print("VQF is not installed (pip install 'dcmimu[compare]'); no comparison column")
@@ -143,30 +146,35 @@ def main() -> None:
     print()
     sim_names = [c.name for c in sims]
     mov_names = [c.name for c in moving]
+    fly_names = [c.name for c in flying]
+    apart = set(sim_names) | set(mov_names) | set(fly_names)
     print(f"{'variant':<42}{'incl<=VQF':>10}{'yaw<=VQF':>10}{'drift<=VQF':>11}{'b err med':>10}{'worst':>8}"
-          f"{'from motion':>14}   bags incl/yaw/|b|max")
+          f"{'from motion':>14}{'in flight':>12}   bags incl/yaw/|b|max")
     for name, p in variants():
         if vqf:
             inc = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in sim_names)
             yaw = sum(tab.scores[c][name].yaw_change <= tab.scores[c]["vqf"].yaw_change for c in sim_names)
             dri = sum(tab.scores[c][name].yaw_drift <= tab.scores[c]["vqf"].yaw_drift for c in sim_names)
             mov = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in mov_names)
+            fly = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in fly_names)
         else:
-            inc = yaw = dri = mov = -1
+            inc = yaw = dri = mov = fly = -1
         be = [tab.scores[c][name].bias_error for c in sim_names]
         mb = max(tab.scores[c][name].bias_error for c in mov_names)
+        fb = max(tab.scores[c][name].bias_error for c in fly_names)
         bags = " ".join(f"{tab.scores[c][name].inclination:.2f}/{tab.scores[c][name].yaw_change:.1f}/"
-                        f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in sim_names and c not in mov_names)
+                        f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in apart)
         print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{dri:>8}/{len(sim_names):<2}"
-              f"{np.median(be):>10.2f}{max(be):>8.2f}{mov:>6}/{len(mov_names):<2} {mb:>4.2f}   "
-              f"{bags}", flush=True)
+              f"{np.median(be):>10.2f}{max(be):>8.2f}{mov:>6}/{len(mov_names):<2} {mb:>4.2f}"
+              f"{fly:>4}/{len(fly_names):<2} {fb:>4.2f}   {bags}", flush=True)
         print(f"{'':<42}{broad_means(p)}", flush=True)
     if vqf:
         be = [tab.scores[c]["vqf"].bias_error for c in sim_names]
         bags = " ".join(f"{tab.scores[c]['vqf'].inclination:.2f}/{tab.scores[c]['vqf'].yaw_change:.1f}/"
-                        f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in sim_names and c not in mov_names)
+                        f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in apart)
         mb = max(tab.scores[c]["vqf"].bias_error for c in mov_names)
-        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}{'':>9} {mb:>4.2f}   {bags}")
+        fb = max(tab.scores[c]["vqf"].bias_error for c in fly_names)
+        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}{'':>9} {mb:>4.2f}{'':>7} {fb:>4.2f}   {bags}")
 
 
 if __name__ == "__main__":
