@@ -310,6 +310,25 @@ def test_the_start_window_spans_a_step_so_a_start_in_motion_does_not_become_a_bi
     assert _bias_error_after(on, sim, 10.0) < 0.3 < 0.35 < _bias_error_after(short, sim, 10.0)
 
 
+@pytest.mark.parametrize("rate", [30.0, 100.0])
+def test_a_start_in_flight_waits_until_the_mean_is_gravity(rate):
+    """A multirotor logged from 30 s on, in the middle of its manoeuvres (consumer part, seed
+    0). Its 0.5 s mean holds the thrust of a manoeuvre: its magnitude is 0.6-0.8 m/s² off g0
+    and its direction 9 deg off. The start goes on up to 2 s while that lasts (measured at
+    30 / 100 / 1000 Hz: inclination 6.59 / 6.23 / 6.14 deg against 7.33 / 6.83 / 6.59
+    without, VQF 2.1.2 7.4-7.5). A start in hover is left alone, to the last bit."""
+    flying = platform_recording("multirotor", rate, "consumer", seed=0, start_s=30.0)
+    off = Params().with_values({"start.extend_s": 0.0})
+    on_err = _inclination_rmse(estimate(flying.gyr, flying.acc, t=flying.t), flying)
+    off_err = _inclination_rmse(estimate(flying.gyr, flying.acc, t=flying.t, params=off), flying)
+    assert on_err < 6.7 < 6.8 < off_err
+    assert on_err < 0.93 * off_err
+    hover = platform_recording("multirotor", rate, "consumer", seed=0, duration_s=20.0)
+    a = estimate(hover.gyr, hover.acc, t=hover.t)
+    b = estimate(hover.gyr, hover.acc, t=hover.t, params=off)
+    assert np.array_equal(a.quat, b.quat) and np.array_equal(a.bias, b.bias)
+
+
 @pytest.mark.parametrize("rate", [30.0, 100.0, 1000.0])
 def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
     """Industrial multirotor (its accelerometer reads the thrust along body z: it does not

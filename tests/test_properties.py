@@ -24,3 +24,20 @@ def test_outputs_finite_for_finite_inputs(gyr, acc, dt, paper):
         assert np.isfinite(getattr(res, name)).all(), name
     assert np.allclose(np.linalg.norm(res.quat, axis=1), 1.0)
     assert np.linalg.eigvalsh(res.cov).min() > -1e-9 * np.abs(res.cov).max()
+
+
+def test_quaternion_stays_unit_at_a_pitch_of_90_degrees_with_a_tiny_rate():
+    """Found by the test above: the first sample (1, 0, 0) m/s² puts c at a pitch of 90°, a rate
+    of 1e-159 rad/s then leaves the yaw's two components near 1e-160, whose squares underflow
+    (subnormal, a few digits): the yaw's cosine and sine came out of unit length by 2e-4, the
+    quaternion by 3e-5. They are scaled before they are squared."""
+    import warnings
+
+    g = np.full((40, 3), 2.84716038e-159)
+    a = np.zeros((40, 3))
+    a[0, 0] = 1.0
+    for params in (Params(), Params.paper()):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = estimate(g, a, dt=np.full(40, 0.03125), params=params)
+        assert np.abs(np.linalg.norm(res.quat, axis=1) - 1.0).max() < 1e-12

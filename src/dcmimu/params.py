@@ -534,14 +534,36 @@ class Start(_Group):
         meanwhile, and a large bias turns the older samples of the mean by a wrong angle
         (1.75° over 0.5 s at 7 °/s): BROAD from motion with +7 °/s 2.01° → 2.05° at 0.5 s,
         2.18° at 1 s.
+    extend_s : float
+        Seconds (default 2; 0 = never extended, as is a value not above ``window_s``). When
+        ``window_s`` is up but the mean's magnitude still differs from ``Params.g0`` by more
+        than ``norm_tol``, the window goes on, while that lasts and at most until ``extend_s``
+        seconds of data. The mean then still holds an acceleration of at least that
+        difference: a multirotor's thrust in a manoeuvre, which it turns with its body (the
+        gyroscope-turned mean of its accelerometer spreads and shrinks), or a climb. Its
+        direction is then off gravity by up to 20°. Started there, the update took seconds to
+        undo that, and the bias took up part of it. Simulated multirotors logged in flight (from
+        30 s on, seeds 0–2 at 30–1000 Hz): consumer inclination 4.9–7.3° → 4.4–6.6° (VQF
+        5.0–7.5°), industrial 3.7–4.2° → 3.2–3.8° (VQF 3.0–4.0°) (``benchmarks/platforms.py``,
+        column "in flight", row "no start extension"). A hand's, a vehicle's or a hovering
+        multirotor's mean stays within 0.4 m/s² of g0, and their start is unchanged.
+    norm_tol : float
+        m/s² (default 0.4): what the accelerometer's own errors explain in the magnitude of a
+        mean that is gravity alone. An uncalibrated consumer part's offsets of 20–40 mg and
+        sensitivity of 2–3 % give 0.2–0.4 m/s². The simulated hands, vehicles and hovering
+        multirotors and BROAD's trials show at most 0.38 m/s² after the 0.5 s window; the
+        multirotors in flight 0.39–0.81.
     """
 
     window_s: float = 0.5
+    extend_s: float = 2.0
+    norm_tol: float = 0.4
 
     SWITCH: ClassVar[str] = "window_s"
-    OFF: ClassVar[dict] = dict(window_s=0.0)
+    OFF: ClassVar[dict] = dict(window_s=0.0, extend_s=0.0)
     POSITIVE: ClassVar[tuple] = ("window_s",)
-    RANGES: ClassVar[dict] = {"window_s": (0.0, 60.0)}
+    NON_NEGATIVE: ClassVar[tuple] = ("extend_s", "norm_tol")
+    RANGES: ClassVar[dict] = {"window_s": (0.0, 60.0), "extend_s": (0.0, 600.0), "norm_tol": (0.0, 100.0)}
 
 
 #: The option groups: Params field -> group class.

@@ -246,6 +246,8 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_LPINIT] = 1.0
         on = cfg[C_START_S] > 0.0 and cfg[C_ACC_LP_S] > 0.0 and cfg[C_INIT_ACCEL] != 0.0
         st[I_WSTART] = 1.0 - math.exp(-cfg[C_START_S] / cfg[C_ACC_LP_S]) if on else 0.0
+        on = on and cfg[C_START_EXTEND_S] > cfg[C_START_S]
+        st[I_WEXT] = 1.0 - math.exp(-cfg[C_START_EXTEND_S] / cfg[C_ACC_LP_S]) if on else 0.0
     if h != st[I_HLAST]:
         st[I_HLAST] = h
         st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
@@ -885,6 +887,22 @@ def _update_direct(st, cfg, P, K, r, y0, y1, y2):
 
 
 @njit(**_STAGE)
+def _in_start(st, cfg):
+    """Stage 8s: is c still the mean (:func:`_start_from_mean`)? While the low-pass holds less
+    than WSTART of data; after that, while it holds less than WEXT and the mean's magnitude is
+    off g0 by more than START_NORM_TOL (it holds an acceleration). Once over, over for good."""
+    if st[I_W] < st[I_WSTART]:
+        return True
+    if st[I_WEXT] > 0.0:
+        if st[I_W] < st[I_WEXT]:
+            nm = math.sqrt(st[I_M] * st[I_M] + st[I_M + 1] * st[I_M + 1] + st[I_M + 2] * st[I_M + 2])
+            if abs(nm - cfg[C_G0]) > cfg[C_START_NORM_TOL]:
+                return True
+        st[I_WEXT] = 0.0
+    return False
+
+
+@njit(**_STAGE)
 def _start_from_mean(st, cfg):
     """Stage 8s (start.window_s): while the low-pass holds less than WSTART of data, c is its
     direction m/|m|, the gyroscope-turned mean of the samples so far, instead of an update."""
@@ -1001,6 +1019,14 @@ def _yaw(st, cfg, gx, gy, gz, h, nine):
     else:
         R11, R21 = advance_row(st, st[I_A:I_A + 9], v0, v1, v2, h, cfg[C_EXACT] != 0.0)
     nr = math.sqrt(R11 * R11 + R21 * R21)
+    if nr < 1e-100:
+        # at a pitch of +-90 deg both are tiny, and their squares near the underflow keep too
+        # few digits for (CY, SY) to come out of unit length: scale them first
+        sc = max(abs(R11), abs(R21))
+        if sc > 0.0:
+            R11 /= sc
+            R21 /= sc
+            nr = math.sqrt(R11 * R11 + R21 * R21)
     if nr > 0.0:
         st[I_CY] = R11 / nr
         st[I_SY] = R21 / nr
@@ -1056,7 +1082,7 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     k2 = st[I_K + 2]
     status = STATUS_PREDICT_ONLY
     if acc_ok:
-        if st[I_W] < st[I_WSTART]:
+        if _in_start(st, cfg):
             _start_from_mean(st, cfg)
         else:
             r = _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h)

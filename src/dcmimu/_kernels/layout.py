@@ -50,6 +50,7 @@ STATE = (
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
     ("WSTART", 1, "the weight W of start.window_s seconds of data, 1 - exp(-window_s / tau); 0 = no start window"),
+    ("WEXT", 1, "the weight W of start.extend_s seconds of data (0 = no extension, or the extension over)"),
     ("SLP", 9, "S = dm/db, how m depends on the bias estimate (3x3 row-major)"),
     ("SK", 9, "S_k = dm/dk, how m depends on the scale errors (3x3 row-major)"),
     # sustained acceleration: how much the specific force exceeds gravity, low-passed
@@ -174,6 +175,9 @@ CONFIG = (
                                                         "is undone by half; 0 = off"),
     ("START_S", "start.window_s", VALUE, "for this long (s of accelerometer data) c is the gyroscope-turned mean of the "
                                           "samples so far; 0 = off"),
+    ("START_EXTEND_S", "start.extend_s", VALUE, "the window goes on up to this long while the mean's magnitude is off g0, s; "
+                                                "0 = never"),
+    ("START_NORM_TOL", "start.norm_tol", VALUE, "by more than this, m/s^2"),
     ("INIT_ACCEL", None, FLAG, "internal: 1 = take c from the first usable accelerometer sample"),
     ("RECORD", None, FLAG, "internal: 1 = record each prediction in REC (the smoother)"),
 )
