@@ -552,7 +552,11 @@ class Start(_Group):
         mean that is gravity alone. An uncalibrated consumer part's offsets of 20–40 mg and
         sensitivity of 2–3 % give 0.2–0.4 m/s². The simulated hands, vehicles and hovering
         multirotors and BROAD's trials show at most 0.38 m/s² after the 0.5 s window; the
-        multirotors in flight 0.39–0.81.
+        multirotors in flight 0.39–0.81. An accelerometer whose magnitude is off by more
+        (a scale error beyond 4 %) extends every start; that is harmless at rest, and in
+        motion costs less than the scale error itself (simulated handhelds with 5 %: within
+        0.05° of no extension, except the consumer part logged in motion, 5.0° → 5.8°).
+        Calibrate it (``dcmimu calibrate``) or raise ``norm_tol``.
     """
 
     window_s: float = 0.5
