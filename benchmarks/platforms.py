@@ -44,6 +44,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  start window 0.25 s (before)", D.replace(start=D.start.replace(window_s=0.25))),
         ("  start window 1 s", D.replace(start=D.start.replace(window_s=1.0))),
         ("  no start extension (extend_s=0)", D.replace(start=D.start.replace(extend_s=0.0))),
+        ("  R/W while the low-pass fills (before)", D.with_values({"lowpass.fill_follow": False})),
         ("  no slow-innov. R (slow_innovation=None)", D.replace(slow_innovation=None)),
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),

@@ -329,6 +329,26 @@ def test_a_start_in_flight_waits_until_the_mean_is_gravity(rate):
     assert np.array_equal(a.quat, b.quat) and np.array_equal(a.bias, b.bias)
 
 
+@pytest.mark.parametrize("rate", [30.0, 1000.0])
+def test_the_fill_penalty_is_waived_where_the_accelerometer_follows_gravity(rate):
+    """A handheld logged from 3 s on with an unknown bias of (4, -4, 2) deg/s (industrial part):
+    while its low-pass fills, R/W would slow the learning of that bias; the hand's accelerometer
+    follows gravity, the hold opens, and the penalty is waived (measured at 30 / 100 / 1000 Hz:
+    0.79 / 0.80 / 0.81 deg against 0.88 / 0.89 / 0.90 with R/W). A vehicle's accelerometer
+    does not follow gravity: its start keeps the penalty (bias within 0.01 deg/s)."""
+    off = Params().with_values({"lowpass.fill_follow": False})
+    hand = platform_recording("handheld", rate, "industrial", seed=0, start_s=3.0).with_gyr_bias(
+        np.radians([4.0, -4.0, 2.0]))
+    on_err = _inclination_rmse(estimate(hand.gyr, hand.acc, t=hand.t), hand)
+    off_err = _inclination_rmse(estimate(hand.gyr, hand.acc, t=hand.t, params=off), hand)
+    assert on_err < 0.84 < 0.86 < off_err
+    car = platform_recording("vehicle", rate, "consumer", seed=0)
+    a = estimate(car.gyr, car.acc, t=car.t)
+    b = estimate(car.gyr, car.acc, t=car.t, params=off)
+    assert np.degrees(np.abs(a.bias - b.bias)).max() < 0.01
+    assert abs(_inclination_rmse(a, car) - _inclination_rmse(b, car)) < 0.01
+
+
 @pytest.mark.parametrize("rate", [30.0, 100.0, 1000.0])
 def test_slow_innovation_keeps_a_multirotors_thrust_out_of_the_tilt(rate):
     """Industrial multirotor (its accelerometer reads the thrust along body z: it does not

@@ -97,15 +97,30 @@ class LowPass(_Group):
         if it had been turned with the new bias all along. Without it the low-pass keeps the
         error of a wrong bias for τ seconds after the bias is learnt, and the update misreads
         the delay. Matters after a cold start in motion with a large bias.
+    fill_follow : bool
+        While the low-pass fills (its weight W = 1 − e^(−t/τ) below 1) the update's variance is
+        R/W: the early mean of few samples is noisier. For white noise that penalty is not
+        needed (each step brings as much new data into the mean as its weight has grown), and
+        it slows the learning of a bias from motion; it is there for what does not average out
+        early, a vehicle's acceleration in its first seconds of driving. With ``fill_follow``
+        the variance is R/(W + (1 − W)·o), o the openness of the bias hold (1 − the hold's
+        1 − w ramp, :class:`BiasHold`): waived as far as the accelerometer is shown to follow
+        gravity (default True; R/W when False or without the hold). BROAD from motion with
+        +2 / +7 °/s: 0.796 / 2.046° → 0.768 / 1.903°; the simulated handhelds from motion
+        better too; the bags, vehicles and multirotors (o below 0.35 there) unchanged but for
+        the Jackal's largest |b| 0.41 → 0.42 °/s (ablation row "R/W while the low-pass fills
+        (before)"). Waived whatever o (a kernel experiment), BROAD gained as much but the Jackal
+        learnt 0.61 °/s of bias in its first 2 s.
     """
 
     tau_s: float = 1.75
     bias_coupling: bool = True
+    fill_follow: bool = True
 
     SWITCH: ClassVar[str] = "tau_s"
-    OFF: ClassVar[dict] = dict(tau_s=0.0, bias_coupling=False)
+    OFF: ClassVar[dict] = dict(tau_s=0.0, bias_coupling=False, fill_follow=False)
     POSITIVE: ClassVar[tuple] = ("tau_s",)
-    BOOLS: ClassVar[tuple] = ("bias_coupling",)
+    BOOLS: ClassVar[tuple] = ("bias_coupling", "fill_follow")
 
 
 @dataclass(frozen=True)

@@ -604,7 +604,7 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
     left in the measurement, larger while turning slowly (faded while the bias is unknown),
     while a sustained acceleration shows (7a) and while the accelerometer does not follow
     gravity and the innovation varies slowly (7b), the rest value at rest, a density over h,
-    over the low-pass weight."""
+    over the low-pass weight (that penalty waived as far as the bias hold is open: FILL_FOLLOW)."""
     g0 = cfg[C_G0]
     c0 = st[I_C]
     c1 = st[I_C + 1]
@@ -635,7 +635,11 @@ def _acc_variance(st, cfg, ax, ay, az, raw_at_rest, nine, h):
     if cfg[C_DENSITY] != 0.0:
         r /= h
     if cfg[C_ACC_LP_S] > 0.0 and not raw_at_rest:
-        r /= st[I_W]
+        w = st[I_W]
+        if cfg[C_FILL_FOLLOW] != 0.0 and cfg[C_HOLD] > 0.0 and w < 1.0:
+            # the penalty of a mean of few samples, waived as far as the hold is open
+            w += (1.0 - w) * (1.0 - _hold_shut(st, cfg) / cfg[C_HOLD])
+        r /= w
     return r
 
 

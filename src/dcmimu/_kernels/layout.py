@@ -120,6 +120,8 @@ CONFIG = (
     ("DENSITY", "rate_independent", FLAG, "1 = Q = h q, R = r / h; 0 = Q = h^2 q, R per sample (paper)"),
     ("ACC_LP_S", "lowpass.tau_s", VALUE, "time constant of the carried accelerometer low-pass, s; 0 = off"),
     ("COUPLING", "lowpass.bias_coupling", FLAG, "1 = the low-pass coupled to the bias (S, H = [I, -S/g0])"),
+    ("FILL_FOLLOW", "lowpass.fill_follow", FLAG, "1 = R / (W + (1 - W) o) while the low-pass fills, o the bias hold's "
+                                                 "openness (0 = R / W)"),
     ("P_DCM2_ACCEL", "p_dcm2_accel_init", VALUE, "variance of c once taken from the accelerometer; 0 = keep"),
     ("Q_SCALE2", "q_scale2", VALUE, "rate-proportional DCM noise: Q_cc += q_scale2 |w|^2 (h or h^2)"),
     ("REST_GYR", "rest.gyr_thresh", VALUE, "rest detection: gyroscope deviation threshold, rad/s; 0 = off"),
