@@ -522,8 +522,9 @@ class SlowInnovation(_Group):
 
 @dataclass(frozen=True)
 class Start(_Group):
-    """The first half second: c from the mean of the accelerometer samples so far
-    (paper: c from the first sample, then the update; needs ``lowpass``, whose mean it takes).
+    """The first half second (up to 2 s while the mean holds an acceleration): c from the mean
+    of the accelerometer samples so far (paper: c from the first sample, then the update; needs
+    ``lowpass``, whose mean it takes).
 
     One sample is a poor start where the sensor vibrates or moves: under a multirotor's motor
     vibration the first sample's direction is off by about 10°, and with its honest small
