@@ -329,6 +329,23 @@ def test_a_start_in_flight_waits_until_the_mean_is_gravity(rate):
     assert np.array_equal(a.quat, b.quat) and np.array_equal(a.bias, b.bias)
 
 
+@pytest.mark.parametrize("rate", [30.0, 100.0])
+def test_the_start_windows_changes_of_c_do_not_turn_the_heading(rate):
+    """The same multirotor logged in flight, industrial part: over its extended start window
+    c follows a mean that swings by 10-18 deg. Only c is set there; the first row is projected
+    onto it as after an update, so each change is a tilt. Rebuilt from the yaw angle, the row
+    kept the Euler yaw through those changes, and the heading was about 6 deg off by 2 s
+    (measured: heading error at 2 s 0.8 / 1.9 deg at 30 / 100 Hz, before 10.9 at 100 Hz;
+    yaw-change RMSE 10.6 / 8.2 deg, before 17.6 / 16.9, VQF 2.1.2 10.1 / 11.9)."""
+    from dcmimu.experiments.metrics import error_angles
+
+    sim = platform_recording("multirotor", rate, "industrial", seed=0, start_s=30.0)
+    res = estimate(sim.gyr, sim.acc, t=sim.t)
+    heading = np.degrees(error_angles(res.quat, sim.quat, None, remove_heading="first")["heading_signed"])
+    assert abs(heading[int(2.0 * rate)]) < 4.0
+    assert math.sqrt(np.mean(heading ** 2)) < 12.0
+
+
 @pytest.mark.parametrize("rate", [30.0, 1000.0])
 def test_the_fill_penalty_is_waived_where_the_accelerometer_follows_gravity(rate):
     """A handheld logged from 3 s on with an unknown bias of (4, -4, 2) deg/s (industrial part):

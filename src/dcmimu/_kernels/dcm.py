@@ -909,13 +909,18 @@ def _in_start(st, cfg):
 @njit(**_STAGE)
 def _start_from_mean(st, cfg):
     """Stage 8s (start.window_s): while the low-pass holds less than WSTART of data, c is its
-    direction m/|m|, the gyroscope-turned mean of the samples so far, instead of an update."""
+    direction m/|m|, the gyroscope-turned mean of the samples so far, instead of an update.
+    Only c is set: the yaw stage turns the first row and projects it onto the new c, as after
+    an update, so the change of c is a tilt and does not turn the heading. (Rebuilt from the
+    yaw angle and c instead, the row kept the Euler yaw through each change of c, which is
+    not a tilt: a multirotor logged in flight, whose mean swings by 10-18 deg over its 2 s
+    window, gained 6 deg of heading error there.)"""
     m0 = st[I_M]
     m1 = st[I_M + 1]
     m2 = st[I_M + 2]
     nm = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
     if nm > 0.0:
-        set_dcm(st, m0 / nm, m1 / nm, m2 / nm)
+        _put3(st[I_C:I_C + 3], m0 / nm, m1 / nm, m2 / nm)
         _reset_c_cov(st, cfg)
 
 
