@@ -644,12 +644,12 @@ def _two_filter(params, g, a, h, xs, pd, progress, done) -> np.ndarray:
     n = g.shape[0]
     k = xs[:, 6:9] if xs.shape[1] == 9 else 0.0
     rate = (1.0 - k) * (g - xs[:, 3:6])  # NaN rows stay NaN: skipped in both passes
+    # the bias is given: nothing to learn, so no rest, motion bias or scale states, and the
+    # low-pass keeps its fill penalty, which protects the given start (waived, the mixed-motion
+    # test's two-filter result went 0.033 -> 0.045 deg)
+    lowpass = params.lowpass.replace(fill_follow=False) if params.lowpass is not None else None
     given = dataclasses.replace(params, p_bias2_init=GIVEN_BIAS_VAR, q_bias2=GIVEN_BIAS_VAR * 1e-2,
-                                rest=None, motion_bias=None, gyr_scale=None)
-    if given.lowpass is not None:
-        # the bias is given: nothing to learn from the early low-pass, whose fill penalty
-        # protects the given start (waived, the mixed-motion test's two-filter 0.033 -> 0.045 deg)
-        given = dataclasses.replace(given, lowpass=given.lowpass.replace(fill_follow=False))
+                                rest=None, motion_bias=None, gyr_scale=None, lowpass=lowpass)
 
     def run(gi, ai, hi, c0, var0):
         p = dataclasses.replace(given, x0=tuple(float(v) for v in c0) + (0.0, 0.0, 0.0),
