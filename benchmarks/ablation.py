@@ -51,6 +51,7 @@ def main() -> None:
         ("  start window 0.25 s (before)", D.replace(start=D.start.replace(window_s=0.25)), 1),
         ("  no start extension (extend_s=0)", D.replace(start=D.start.replace(extend_s=0.0)), 1),
         ("  R/W while the low-pass fills (before)", D.with_values({"lowpass.fill_follow": False}), 1),
+        ("  kappa as estimated (noise_z 0, before)", D.with_values({"bias_hold.noise_z": 0.0}), 1),
         ("  no slow-innovation R (slow_innovation=None)", D.replace(slow_innovation=None), 1),
         ("  no bias hold (nor slow-innovation R)", D.replace(bias_hold=None, slow_innovation=None), 1),
         ("  hold without the bias-std fade", D.with_values({"bias_hold.bias_std": 0.0}), 1),

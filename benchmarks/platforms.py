@@ -14,10 +14,11 @@ heading error, which keeps telling filters apart where the yaw-change RMSE satur
 the largest |bias| (bags). Also the handhelds logged from 3 s on, already turning (no rest
 to learn the bias from; named ...-from3s), and the multirotors logged from 30 s on, in the
 middle of their manoeuvres (a log begun, or a filter restarted, in flight: no hover to start
-from; ...-from30s). Then, per variant of Params(), the same over all cases, summarised: on how
+from; ...-from30s), and the multirotors and vehicles with three times their vibration (no
+damping: the multirotor's accelerometer sees 4-5 m/s2 RMS from its motors; ...-vib3). Then, per variant of Params(), the same over all cases, summarised: on how
 many simulated cases it is at least as good as VQF (inclination, yaw change, yaw drift; the
-handhelds from motion and the multirotors in flight counted apart: inclination and worst bias
-error), the median and worst bias error, and BROAD (shared nine trials):
+handhelds from motion, the multirotors in flight and the vibrating platforms counted apart:
+inclination and worst bias error; vibrating also yaw change), the median and worst bias error, and BROAD (shared nine trials):
 mean inclination cold, with +7 deg/s cold, and from the first moving sample with +2 and +7
 deg/s.
 """
@@ -45,6 +46,9 @@ def variants() -> list[tuple[str, Params]]:
         ("  start window 1 s", D.replace(start=D.start.replace(window_s=1.0))),
         ("  no start extension (extend_s=0)", D.replace(start=D.start.replace(extend_s=0.0))),
         ("  R/W while the low-pass fills (before)", D.with_values({"lowpass.fill_follow": False})),
+        ("  kappa as estimated (noise_z 0, before)", D.with_values({"bias_hold.noise_z": 0.0})),
+        ("  kappa one standard error low (noise_z 1)", D.with_values({"bias_hold.noise_z": 1.0})),
+        ("  kappa three standard errors low (noise_z 3)", D.with_values({"bias_hold.noise_z": 3.0})),
         ("  no slow-innov. R (slow_innovation=None)", D.replace(slow_innovation=None)),
         ("  no sustained-accel. R (sustained=None)", D.replace(sustained=None)),
         ("  sustained: r_s 10 s", D.replace(sustained=D.sustained.replace(r_s=10.0))),
@@ -128,7 +132,9 @@ def main() -> None:
     sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"), seeds=seeds)
     moving = rb.platform_cases(("handheld",), rates, ("consumer", "industrial"), seeds=seeds, start_s=3.0)
     flying = rb.platform_cases(("multirotor",), rates, ("consumer", "industrial"), seeds=seeds, start_s=30.0)
-    cases += sims + moving + flying
+    shaking = rb.platform_cases(("vehicle", "multirotor"), rates, ("consumer", "industrial"), seeds=seeds,
+                                vibration_scale=3.0)
+    cases += sims + moving + flying + shaking
     vqf = rb.estimators(["vqf"])
     if not vqf:
         print("VQF is not installed (pip install 'dcmimu[compare]'); no comparison column")
@@ -149,9 +155,10 @@ def main() -> None:
     sim_names = [c.name for c in sims]
     mov_names = [c.name for c in moving]
     fly_names = [c.name for c in flying]
-    apart = set(sim_names) | set(mov_names) | set(fly_names)
+    vib_names = [c.name for c in shaking]
+    apart = set(sim_names) | set(mov_names) | set(fly_names) | set(vib_names)
     print(f"{'variant':<42}{'incl<=VQF':>10}{'yaw<=VQF':>10}{'drift<=VQF':>11}{'b err med':>10}{'worst':>8}"
-          f"{'from motion':>14}{'in flight':>12}   bags incl/yaw/|b|max")
+          f"{'from motion':>14}{'in flight':>12}{'vibrating i/y':>17}   bags incl/yaw/|b|max")
     for name, p in variants():
         if vqf:
             inc = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in sim_names)
@@ -159,16 +166,19 @@ def main() -> None:
             dri = sum(tab.scores[c][name].yaw_drift <= tab.scores[c]["vqf"].yaw_drift for c in sim_names)
             mov = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in mov_names)
             fly = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in fly_names)
+            vin = sum(tab.scores[c][name].inclination <= tab.scores[c]["vqf"].inclination for c in vib_names)
+            vya = sum(tab.scores[c][name].yaw_change <= tab.scores[c]["vqf"].yaw_change for c in vib_names)
         else:
-            inc = yaw = dri = mov = fly = -1
+            inc = yaw = dri = mov = fly = vin = vya = -1
         be = [tab.scores[c][name].bias_error for c in sim_names]
         mb = max(tab.scores[c][name].bias_error for c in mov_names)
         fb = max(tab.scores[c][name].bias_error for c in fly_names)
+        vb = max(tab.scores[c][name].bias_error for c in vib_names)
         bags = " ".join(f"{tab.scores[c][name].inclination:.2f}/{tab.scores[c][name].yaw_change:.1f}/"
                         f"{max(tab.scores[c][name].bias_max):.2f}" for c in tab.cases if c not in apart)
         print(f"{name:<42}{inc:>7}/{len(sim_names):<2}{yaw:>7}/{len(sim_names):<2}{dri:>8}/{len(sim_names):<2}"
               f"{np.median(be):>10.2f}{max(be):>8.2f}{mov:>6}/{len(mov_names):<2} {mb:>4.2f}"
-              f"{fly:>4}/{len(fly_names):<2} {fb:>4.2f}   {bags}", flush=True)
+              f"{fly:>4}/{len(fly_names):<2} {fb:>4.2f}{vin:>4}/{vya}/{len(vib_names):<2} {vb:>4.2f}   {bags}", flush=True)
         print(f"{'':<42}{broad_means(p)}", flush=True)
     if vqf:
         be = [tab.scores[c]["vqf"].bias_error for c in sim_names]
@@ -176,7 +186,9 @@ def main() -> None:
                         f"{max(tab.scores[c]['vqf'].bias_max):.2f}" for c in tab.cases if c not in apart)
         mb = max(tab.scores[c]["vqf"].bias_error for c in mov_names)
         fb = max(tab.scores[c]["vqf"].bias_error for c in fly_names)
-        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}{'':>9} {mb:>4.2f}{'':>7} {fb:>4.2f}   {bags}")
+        vb = max(tab.scores[c]["vqf"].bias_error for c in vib_names)
+        print(f"{'VQF':<42}{'':>31}{np.median(be):>10.2f}{max(be):>8.2f}{'':>9} {mb:>4.2f}{'':>7} {fb:>4.2f}"
+              f"{'':>12} {vb:>4.2f}   {bags}")
 
 
 if __name__ == "__main__":

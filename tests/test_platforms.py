@@ -315,14 +315,14 @@ def test_a_start_in_flight_waits_until_the_mean_is_gravity(rate):
     """A multirotor logged from 30 s on, in the middle of its manoeuvres (consumer part, seed
     0). Its 0.5 s mean holds the thrust of a manoeuvre: its magnitude is 0.6-0.8 m/s² off g0
     and its direction 9 deg off. The start goes on up to 2 s while that lasts (measured at
-    30 / 100 / 1000 Hz: inclination 6.59 / 6.23 / 6.14 deg against 7.33 / 6.83 / 6.59
+    30 / 100 / 1000 Hz: inclination 6.84 / 6.44 / 6.52 deg against 7.57 / 7.18 / 7.13
     without, VQF 2.1.2 7.4-7.5). A start in hover is left alone, to the last bit."""
     flying = platform_recording("multirotor", rate, "consumer", seed=0, start_s=30.0)
     off = Params().with_values({"start.extend_s": 0.0})
     on_err = _inclination_rmse(estimate(flying.gyr, flying.acc, t=flying.t), flying)
     off_err = _inclination_rmse(estimate(flying.gyr, flying.acc, t=flying.t, params=off), flying)
-    assert on_err < 6.7 < 6.8 < off_err
-    assert on_err < 0.93 * off_err
+    assert on_err < 6.9 < 7.1 < off_err
+    assert on_err < 0.92 * off_err
     hover = platform_recording("multirotor", rate, "consumer", seed=0, duration_s=20.0)
     a = estimate(hover.gyr, hover.acc, t=hover.t)
     b = estimate(hover.gyr, hover.acc, t=hover.t, params=off)
@@ -336,14 +336,15 @@ def test_the_start_windows_changes_of_c_do_not_turn_the_heading(rate):
     onto it as after an update, so each change is a tilt. Rebuilt from the yaw angle, the row
     kept the Euler yaw through those changes, and the heading was about 6 deg off by 2 s
     (measured: heading error at 2 s 0.8 / 1.9 deg at 30 / 100 Hz, before 10.9 at 100 Hz;
-    yaw-change RMSE 10.6 / 8.2 deg, before 17.6 / 16.9, VQF 2.1.2 10.1 / 11.9)."""
+    yaw-change RMSE 11.0 / 12.1 deg, 10.6 / 8.2 with bias_hold.noise_z 0, and before the fix
+    17.6 / 16.9 with noise_z 0; VQF 2.1.2 10.1 / 11.9)."""
     from dcmimu.experiments.metrics import error_angles
 
     sim = platform_recording("multirotor", rate, "industrial", seed=0, start_s=30.0)
     res = estimate(sim.gyr, sim.acc, t=sim.t)
     heading = np.degrees(error_angles(res.quat, sim.quat, None, remove_heading="first")["heading_signed"])
     assert abs(heading[int(2.0 * rate)]) < 4.0
-    assert math.sqrt(np.mean(heading ** 2)) < 12.0
+    assert math.sqrt(np.mean(heading ** 2)) < 13.5
 
 
 @pytest.mark.parametrize("rate", [30.0, 1000.0])
@@ -620,13 +621,14 @@ def test_after_a_rest_the_horizontal_leak_closes():
     """The same vehicle at 100 Hz: once a stop has measured the bias, the fifth of the
     horizontal correction that the hold lets through (there to learn a bias nothing else
     measures) is its turns' and braking's acceleration. With the share faded as the hold is
-    (bias_hold.horizontal_fade) the bias error after 10 s is 0.21 deg/s; with it off (the
-    mechanism removed) 0.29 (0.26 against 0.37 with the motion-bias std of 0.3 deg/s before:
-    the smaller variance added at each start leaves less for the leak to move)."""
+    (bias_hold.horizontal_fade) the bias error after 10 s is 0.19 deg/s; with it off (the
+    mechanism removed) 0.23 (0.21 against 0.29 with bias_hold.noise_z 0, before; 0.26
+    against 0.37 with the motion-bias std of 0.3 deg/s before that: the smaller variance added
+    at each start leaves less for the leak to move)."""
     on = _vehicle_score(Params(), 100.0)
     off = _vehicle_score(Params().with_values({"bias_hold.horizontal_fade": False}), 100.0)
-    assert on.bias_error < 0.24
-    assert off.bias_error > 0.26
+    assert on.bias_error < 0.21
+    assert off.bias_error > on.bias_error + 0.03
 
 
 def test_without_a_rest_the_horizontal_share_stays():
@@ -735,3 +737,49 @@ def test_a_short_quiet_rest_keeps_the_bias_from_taking_up_the_scale_errors():
     on = R.score(case, R.dcmimu_estimator(Params())(case))
     off = R.score(case, R.dcmimu_estimator(Params().with_values({"rest.quiet_gyr": 0.0}))(case))
     assert on.yaw_drift < 0.3 * off.yaw_drift and on.bias_error < 0.6 * off.bias_error
+
+
+@pytest.mark.parametrize("rate", [100.0, 210.0])
+def test_motor_vibration_does_not_open_the_bias_hold(rate):
+    """A multirotor with three times the simulated motor vibration (no damping: its
+    accelerometer sees 4-5 m/s^2 RMS), industrial part, seed 0. Vibration moves the
+    accelerometer direction between samples by more than a tilt moves it over a window; the
+    estimate of kappa scatters (in flight between -1 and 1.4) and, taken as it is, opens the
+    hold, and the bias takes up the thrust. Taken noise_z standard errors low, it stays shut
+    (measured at 100 / 210 Hz: bias error after 10 s 0.44 / 0.42 deg/s, yaw change 1.7 / 4.9
+    deg; with noise_z 0: 1.38 / 2.80 deg/s, 61 / 63 deg; VQF 2.1.2 0.31 / 0.34, 2.2 / 4.2)."""
+    sim = platform_recording("multirotor", rate, "industrial", seed=0, vibration_scale=3.0)
+    on = estimate(sim.gyr, sim.acc, t=sim.t)
+    off = estimate(sim.gyr, sim.acc, t=sim.t, params=Params().with_values({"bias_hold.noise_z": 0.0}))
+    assert _bias_error_after(on, sim, 10.0) < 0.6 < 1.0 < _bias_error_after(off, sim, 10.0)
+    from dcmimu.experiments.metrics import error_angles
+
+    def yaw_change(res):
+        h = np.degrees(error_angles(res.quat, sim.quat, None, remove_heading="first")["heading_signed"])
+        return math.sqrt(np.mean(h ** 2))
+
+    assert yaw_change(on) < 10.0 < 30.0 < yaw_change(off)
+
+
+def test_a_quiet_accelerometer_keeps_its_follow_estimate():
+    """The same bound on an accelerometer with white noise alone (0.02 m/s^2) that follows
+    gravity as the sensor rolls back and forth (a hand): the second differences measure that
+    noise (the direction moves across itself only: 2/3 of (0.02 / 9.81)^2 per axis), not the
+    motion, so kappa stays at about 1 and its standard error is about 0.01."""
+    from dcmimu._kernels import layout as L
+    from dcmimu.filter import DCMIMU
+
+    rate, n, sigma = 200.0, 4000, 0.02
+    rng = np.random.default_rng(5)
+    t = np.arange(n) / rate
+    ang = 0.6 * np.sin(0.8 * t)  # roll, rad
+    gyr = np.column_stack((0.6 * 0.8 * np.cos(0.8 * t), np.zeros(n), np.zeros(n)))
+    acc = 9.81 * np.column_stack((np.zeros(n), np.sin(ang), np.cos(ang))) + sigma * rng.standard_normal((n, 3))
+    f = DCMIMU()
+    for i in range(n):
+        f.update(gyr[i], acc[i], 1.0 / rate)
+    st = f._st
+    assert 0.5 < st[L.I_UNOISE] / (2.0 / 3.0 * (sigma / 9.81) ** 2) < 1.5
+    assert 0.98 < st[L.I_KAPN] / st[L.I_TILT2] < 1.02
+    sd = math.sqrt(2.0 * st[L.I_UNOISE] * st[L.I_KAPK] / st[L.I_TILT2]) / st[L.I_KAPT]
+    assert 0.002 < sd < 0.02

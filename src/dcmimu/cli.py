@@ -535,6 +535,7 @@ Examples:
   dcmimu benchmark platforms
   dcmimu benchmark platforms --platforms vehicle --rates 30,50 --grades consumer --plot --out sim/
   dcmimu benchmark platforms --platforms handheld --start 3   # logged once already moving
+  dcmimu benchmark platforms --platforms multirotor --vibration 3   # an undamped flight controller
 \b
 Simulated platforms (dcmimu.simulate.platforms) with exact truth: a ground vehicle moving
 from t = 0 (loops and figure-eights at 2-5 m/s2 lateral acceleration, braking, one stop,
@@ -543,7 +544,9 @@ flight) and a handheld sensor (turned in every direction while walking). Sensor 
 consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s) and industrial. Besides the
 errors, the bias error after the first 10 s of motion and beyond the true offset's size.
 --start S cuts the first S seconds of every trajectory: a log that begins in motion (the
-handheld is past its 2 s rest and its pick-up at 3 s).
+handheld is past its 2 s rest and its pick-up at 3 s). --vibration K multiplies each
+platform's vibration by K (3: a multirotor whose accelerometer sees 4-5 m/s2 RMS from
+its motors alone).
 """
 
 
@@ -557,7 +560,9 @@ handheld is past its 2 s rest and its pick-up at 3 s).
 @click.option("--plot", is_flag=True, help="With --out: one figure per case.")
 @click.option("--start", "start", type=float, default=0.0, show_default=True,
               help="Seconds of each trajectory before the log begins (3: a handheld already moving).")
-def platforms(platforms, rates, grades, seeds, estimators, out, plot, start) -> None:
+@click.option("--vibration", "vibration", type=float, default=1.0, show_default=True,
+              help="Factor on each platform's vibration (0 = none).")
+def platforms(platforms, rates, grades, seeds, estimators, out, plot, start, vibration) -> None:
     """Errors of each estimator on simulated vehicles, multirotors and handheld sensors."""
     import math
 
@@ -572,7 +577,8 @@ def platforms(platforms, rates, grades, seeds, estimators, out, plot, start) -> 
         if not (start >= 0 and math.isfinite(start)):
             raise InputError("--start must be a non-negative number of seconds")
         cases = rb.platform_cases([p.strip() for p in platforms.split(",") if p.strip()], rs,
-                                  [g.strip() for g in grades.split(",") if g.strip()], ss, start_s=start)
+                                  [g.strip() for g in grades.split(",") if g.strip()], ss, start_s=start,
+                                  vibration_scale=vibration)
         _recording_benchmark(cases, estimators, out, plot, "platforms")
 
 
@@ -600,7 +606,8 @@ Platforms (with --grade instead of --device; dcmimu.simulate.platforms): vehicle
 from the first sample: loops and figure-eights at 2-5 m/s^2, braking, a 6 s stop, engine
 and road vibration; 150 s), multirotor (hover with motor vibration, then aggressive
 manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried at a walk;
-120 s); --start S logs from S s on (handheld --start 3: a sensor already moving). Grades:
+120 s); --start S logs from S s on (handheld --start 3: a sensor already moving);
+--vibration K multiplies the platform's vibration by K. Grades:
 consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors up to 2 %),
 industrial (factory-calibrated, offsets up to 0.2 deg/s).
 \b
@@ -628,7 +635,10 @@ CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2
 @click.option("--pose", help="warmup: roll,pitch of the static sensor in degrees (e.g. 0,-90 for x up).")
 @click.option("--start", "start", type=float, default=0.0, show_default=True,
               help="Platforms: seconds of the trajectory before the log begins (handheld 3: already moving).")
-def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, duration, temperature, pose, start) -> None:
+@click.option("--vibration", "vibration", type=float, default=None,
+              help="Platforms: factor on the platform's vibration (default 1; 0 = none).")
+def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, duration, temperature, pose, start,
+             vibration) -> None:
     """Write a simulated recording with its exact truth."""
     import math
 
@@ -651,8 +661,11 @@ def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, durati
             raise InputError("--start must be a non-negative number of seconds")
         if start and not platform:
             raise InputError(f"--start is for the platforms ({', '.join(sim.PLATFORMS)})")
+        if vibration is not None and not platform:
+            raise InputError(f"--vibration is for the platforms ({', '.join(sim.PLATFORMS)})")
         if platform:
-            s = sim.platform_recording(test, rate, grade or "consumer", seed=seed, duration_s=duration, start_s=start)
+            s = sim.platform_recording(test, rate, grade or "consumer", seed=seed, duration_s=duration, start_s=start,
+                                       vibration_scale=1.0 if vibration is None else vibration)
             _write_simulation(s, output, bias)
             return
         if test == "rotation":

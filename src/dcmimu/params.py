@@ -412,6 +412,17 @@ class BiasHold(_Group):
         Seconds (default 10), the averaging time of κ and D: longer than one manoeuvre, so that
         a turn or a tilt does not count as following by itself. The averages are normalised by
         the weight of the data seen so far, so w is meaningful from the first windows on.
+    noise_z : float
+        κ is taken ``noise_z`` standard errors below its estimate (default 2; 0 = the estimate
+        itself, before). Vibration moves the accelerometer direction from sample to sample by
+        more than a tilt moves it over a window, and ⟨d·p⟩ scatters: a multirotor whose
+        accelerometer sees 4–5 m/s² RMS from its motors showed κ between −1 and 1.4 in flight,
+        the hold opened on that scatter, and the bias took up 2–3 °/s of the thrust (yaw change
+        44–63° against VQF's 4–10°, ``benchmarks/platforms.py``, "vibrating" column). The
+        direction's noise variance σ² per axis comes from its second differences turned by the
+        gyroscope (a measured rotation and a smooth acceleration drop out), and the standard
+        error of κ is √(2σ²·k/(2 − k)/D)/T for windows of T seconds low-passed with gain k.
+        A quiet accelerometer (BROAD, a hand) is left almost as it was.
     """
 
     fraction: float = 1.0
@@ -421,11 +432,12 @@ class BiasHold(_Group):
     horizontal: float = 0.8
     open_above: float = 0.7
     horizontal_fade: bool = True
+    noise_z: float = 2.0
 
     SWITCH: ClassVar[str] = "fraction"
     OFF: ClassVar[dict] = dict(fraction=0.0)
     POSITIVE: ClassVar[tuple] = ("fraction", "follow_s")
-    NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std", "horizontal", "open_above")
+    NON_NEGATIVE: ClassVar[tuple] = ("tilt_rate", "bias_std", "horizontal", "open_above", "noise_z")
     BOOLS: ClassVar[tuple] = ("horizontal_fade",)
     RANGES: ClassVar[dict] = {"fraction": (0.0, 1.0), "horizontal": (0.0, 1.0), "open_above": (0.0, 1.4)}
 

@@ -257,6 +257,8 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         on = cfg[C_SLOWINN_R_S] > 0.0
         st[I_KINS] = 1.0 - math.exp(-h / cfg[C_SLOWINN_SMOOTH_S]) if on else 0.0
         st[I_KINV] = 1.0 - math.exp(-h / cfg[C_SLOWINN_TAU_S]) if on else 0.0
+        on = cfg[C_HOLD] > 0.0 and cfg[C_HOLD_NOISE_Z] > 0.0
+        st[I_KNOISE] = 1.0 - math.exp(-h / cfg[C_FOLLOW_S]) if on else 0.0
     if cfg[C_SCALE_P0] > 0.0 and st[I_NINE] == 0.0:
         init_cov9(st, cfg[C_SCALE_P0])
 
@@ -524,9 +526,12 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     if v0 == 0.0 and v1 == 0.0 and v2 == 0.0:  # the first sample starts the first window
         _put3(st[I_APREV:I_APREV + 3], u0, u1, u2)
         _put3(st[I_ACAR:I_ACAR + 3], u0, u1, u2)
+        _put3(st[I_ULAST:I_ULAST + 3], u0, u1, u2)
         st[I_FOLT] = 0.0
         return
     A = st[I_A:I_A + 9]
+    if cfg[C_HOLD_NOISE_Z] > 0.0:
+        _direction_noise(st, u0, u1, u2, A)
     c0 = st[I_ACAR]
     c1 = st[I_ACAR + 1]
     c2 = st[I_ACAR + 2]
@@ -549,10 +554,35 @@ def _follow_stats(st, cfg, ax, ay, az, h):
     k /= st[I_FOLW]
     it2 = 1.0 / (T * T)
     st[I_TILT2] += k * ((p0 * p0 + p1 * p1 + p2 * p2) * it2 - st[I_TILT2])
+    st[I_KAPK] = k / (2.0 - k)
+    st[I_KAPT] = T
     st[I_KAPN] += k * (((u0 - v0) * p0 + (u1 - v1) * p1 + (u2 - v2) * p2) * it2 - st[I_KAPN])
     _put3(st[I_APREV:I_APREV + 3], u0, u1, u2)
     _put3(st[I_ACAR:I_ACAR + 3], u0, u1, u2)
     st[I_FOLT] = 0.0
+
+
+@njit(**_STAGE)
+def _minus_turned(A, v0, v1, v2, st, i):
+    """v - A st[i:i + 3]."""
+    l0 = st[i]
+    l1 = st[i + 1]
+    l2 = st[i + 2]
+    return (v0 - (A[0] * l0 + A[1] * l1 + A[2] * l2), v1 - (A[3] * l0 + A[4] * l1 + A[5] * l2),
+            v2 - (A[6] * l0 + A[7] * l1 + A[8] * l2))
+
+
+@njit(**_STAGE)
+def _direction_noise(st, u0, u1, u2, A):
+    """UNOISE: the accelerometer direction's noise variance per axis, low-passed over follow_s,
+    from its second differences turned by the gyroscope, e_k - A e_(k-1) with e_k = u_k - A
+    u_(k-1): a rotation the gyroscope measures and a smooth acceleration drop out, white noise
+    of variance s^2 per axis gives 18 s^2 (vibration more: conservative)."""
+    e0, e1, e2 = _minus_turned(A, u0, u1, u2, st, I_ULAST)
+    s0, s1, s2 = _minus_turned(A, e0, e1, e2, st, I_ELAST)
+    _put3(st[I_ULAST:I_ULAST + 3], u0, u1, u2)
+    _put3(st[I_ELAST:I_ELAST + 3], e0, e1, e2)
+    st[I_UNOISE] += st[I_KNOISE] * ((s0 * s0 + s1 * s1 + s2 * s2) / 18.0 - st[I_UNOISE])
 
 
 @njit(**_STAGE)
@@ -752,6 +782,11 @@ def _follow_parts(st, cfg):
     the rate condition off, 1 once there is data, else 0)."""
     D = st[I_TILT2]
     kap = st[I_KAPN] / D if D > 0.0 else 0.0
+    z = cfg[C_HOLD_NOISE_Z]
+    if z > 0.0 and D > 0.0:
+        # its standard error: N's noise per window is 2 s^2 |p|^2 / T^4 (s^2 = UNOISE), and
+        # the low-pass keeps KAPK of it; over D, sqrt(2 s^2 KAPK / D) / T
+        kap -= z * math.sqrt(2.0 * st[I_UNOISE] * st[I_KAPK] / D) / st[I_KAPT]
     kap = min(1.0, max(0.0, kap))
     rho = cfg[C_HOLD_TILT_RATE]
     if rho > 0.0:

@@ -46,6 +46,7 @@ STATE = (
     ("KNORM", 1, "cache: gain of the low-pass of the specific-force excess (DNORM)"),
     ("KINS", 1, "cache: gain of each stage of the low-pass of the innovation (INS, INS2)"),
     ("KINV", 1, "cache: gain of its mean and variance (INM, INV)"),
+    ("KNOISE", 1, "cache: gain per sample of the low-pass of the direction's noise (UNOISE), over bias_hold.follow_s"),
     # the accelerometer low-pass carried along by the gyroscope
     ("M", 3, "m, the carried accelerometer low-pass, m/s^2"),
     ("W", 1, "weight of data in m: 1 - exp(-t / tau) after t seconds"),
@@ -59,6 +60,11 @@ STATE = (
     ("APREV", 3, "the accelerometer direction (unit) at the start of the current window; zero before the first sample"),
     ("ACAR", 3, "that direction turned by the gyroscope since the window began"),
     ("FOLT", 1, "time since the window began, s"),
+    ("ULAST", 3, "with bias_hold.noise_z: the accelerometer direction (unit) of the previous sample"),
+    ("ELAST", 3, "with bias_hold.noise_z: the previous step's residual u - A u_prev"),
+    ("UNOISE", 1, "with bias_hold.noise_z: the direction's noise variance per axis, from its second differences"),
+    ("KAPK", 1, "k / (2 - k) of the latest window's gain k: the variance of the low-passed statistics per window's"),
+    ("KAPT", 1, "length of the latest window, s"),
     ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the accelerometer direction "
                  "(per window), (rad/s)^2"),
     ("FOLW", 1, "weight of the data in TILT2 and KAPN: 1 - exp(-t / follow_s) after t seconds of windows"),
@@ -163,6 +169,8 @@ CONFIG = (
                                                   "open_above - 0.4; 0 = the hold is 1 - w throughout"),
     ("HOLD_HORIZONTAL", "bias_hold.horizontal", VALUE, "the part of the hold applied to the bias components across c "
                                                       "(horizontal); 1 = as along c"),
+    ("HOLD_NOISE_Z", "bias_hold.noise_z", VALUE, "kappa is taken this many standard errors below its estimate; "
+                                                  "0 = the estimate"),
     ("HOLD_HZ_FADE", "bias_hold.horizontal_fade", FLAG, "1 = once a rest has measured the bias, the share across c "
                                                       "that the hold lets through fades as the hold does"),
     ("SUSTAINED_R_S", "sustained.r_s", VALUE, "accelerometer variance per (m/s^2)^2 of sustained horizontal "

@@ -391,18 +391,21 @@ def plot_case(case: Case, outputs: dict[str, Output], path: str | pathlib.Path) 
 
 
 def platform_cases(platforms: Sequence[str], rates: Sequence[float], grades: Sequence[str],
-                   seeds: Sequence[int] = (0,), start_s: float = 0.0) -> list[Case]:
+                   seeds: Sequence[int] = (0,), start_s: float = 0.0,
+                   vibration_scale: float = 1.0) -> list[Case]:
     """Simulated cases (:func:`dcmimu.simulate.platforms.platform_recording`), named
     ``platform-grade-rateHz-sSEED``; with ``start_s`` > 0 logged from that time on, named
-    ``...-sSEED-fromSTARTs``."""
+    ``...-sSEED-fromSTARTs``; with ``vibration_scale`` other than 1, ``...-vibSCALE``."""
     from dcmimu.simulate.platforms import platform_recording
 
     out = []
     tail = f"-from{start_s:g}s" if start_s else ""
+    tail += f"-vib{vibration_scale:g}" if vibration_scale != 1.0 else ""
     for pl in platforms:
         for g in grades:
             for r in rates:
                 for s in seeds:
-                    sim = platform_recording(pl, float(r), g, seed=int(s), start_s=float(start_s))
+                    sim = platform_recording(pl, float(r), g, seed=int(s), start_s=float(start_s),
+                                             vibration_scale=float(vibration_scale))
                     out.append(case_from_simulation(f"{pl}-{g}-{r:g}Hz-s{s}{tail}", sim))
     return out

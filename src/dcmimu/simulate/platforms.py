@@ -299,19 +299,24 @@ def platform_truth(platform: str, rate: float, *, seed: int = 0, duration_s: Opt
 
 
 def platform_recording(platform: str, rate: float, grade: str = "consumer", *, seed: int = 0,
-                       duration_s: Optional[float] = None, start_s: float = 0.0) -> Simulation:
+                       duration_s: Optional[float] = None, start_s: float = 0.0,
+                       vibration_scale: float = 1.0) -> Simulation:
     """``platform`` at ``rate`` Hz measured by a part of ``grade`` (drawn with ``seed``), with
     the platform's vibration. ``Simulation.gyr_bias_true`` is the bias actually added.
     ``start_s`` > 0: the log begins that many seconds into the trajectory
     (:meth:`Simulation.after`; e.g. 3 s for a handheld already turning, past its rest and
-    pick-up), the same draw otherwise."""
+    pick-up), the same draw otherwise. ``vibration_scale`` multiplies the vibration (0 = none;
+    3 = a multirotor without vibration damping, whose motors alone give its accelerometer
+    4–5 m/s² RMS at 200 Hz)."""
     if grade not in GRADES:
         raise InputError(f"unknown sensor grade {grade!r}; choose from {', '.join(GRADES)}")
+    if not (math.isfinite(vibration_scale) and vibration_scale >= 0.0):
+        raise InputError(f"vibration_scale must be a finite number >= 0, got {vibration_scale!r}")
     truth = platform_truth(platform, rate, seed=seed, duration_s=duration_s)
     sim = measure(truth, GRADES[grade].device(seed + 101), seed=seed + 202, rate=rate)
     moving = truth.t >= 2.0 if platform == "handheld" else None
     g, a = vibration(platform, truth.t, rate, seed=seed, moving=moving)
     from dataclasses import replace
 
-    sim = replace(sim, gyr=sim.gyr + g, acc=sim.acc + a)
+    sim = replace(sim, gyr=sim.gyr + vibration_scale * g, acc=sim.acc + vibration_scale * a)
     return sim.after(start_s) if start_s else sim
