@@ -776,8 +776,9 @@ def _project_hold_rows(st, K, M, hz):
 
 @njit(**_STAGE)
 def _follow_parts(st, cfg):
-    """(kappa, D, E): kappa = N / D clipped to [0, 1] (0 before any data), how far the
-    accelerometer direction moves as the gyroscope turns a world-fixed direction; D / E = D /
+    """(kappa, D, E): kappa = N / D less HOLD_NOISE_Z of its standard errors, clipped to [0, 1]
+    (0 before any data), how far the accelerometer direction moves as the gyroscope turns a
+    world-fixed direction; D / E = D /
     (D + HOLD_TILT_RATE^2), whether it turns fast enough to be told from acceleration (with
     the rate condition off, 1 once there is data, else 0)."""
     D = st[I_TILT2]
