@@ -75,6 +75,9 @@ def cases(f):
         ["simulate", "handheld", "--start", "-1", "-o", str(d / "h.csv")],
         ["simulate", "handheld", "--duration", "20", "--start", "30", "-o", str(d / "h.csv")],
         ["benchmark", "platforms", "--start", "nan"],
+        ["benchmark", "platforms", "--vibration", "-1"],
+        ["simulate", "multirotor", "--vibration", "nan", "-o", str(d / "m.csv")],
+        ["simulate", "rotation", "--vibration", "2", "-o", str(d / "r.csv")],
         ["calibrate", "accel", str(csv), "-o", str(missing / "cal.json")],
         ["batch", str(csv), "--out", str(d / "bout"), "--dask", "notaurl"],
     ]

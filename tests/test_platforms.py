@@ -783,3 +783,17 @@ def test_a_quiet_accelerometer_keeps_its_follow_estimate():
     assert 0.98 < st[L.I_KAPN] / st[L.I_TILT2] < 1.02
     sd = math.sqrt(2.0 * st[L.I_UNOISE] * st[L.I_KAPK] / st[L.I_TILT2]) / st[L.I_KAPT]
     assert 0.002 < sd < 0.02
+
+
+def test_vibration_scale_multiplies_the_vibration_alone():
+    """platform_recording(vibration_scale=K): the same draw, the vibration times K (the
+    difference to K = 0 scales linearly); negative or non-finite K is refused."""
+    s0, s1, s3 = (platform_recording("multirotor", 50.0, "consumer", seed=1, duration_s=20.0, vibration_scale=k)
+                  for k in (0.0, 1.0, 3.0))
+    assert np.array_equal(s0.quat, s1.quat) and np.array_equal(s0.gyr_bias_true, s3.gyr_bias_true)
+    assert np.allclose(s3.acc - s0.acc, 3.0 * (s1.acc - s0.acc), atol=1e-9)
+    assert np.allclose(s3.gyr - s0.gyr, 3.0 * (s1.gyr - s0.gyr), atol=1e-12)
+    assert np.sqrt(np.mean((s1.acc - s0.acc) ** 2)) > 0.5  # the motors' vibration, m/s^2
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(InputError):
+            platform_recording("multirotor", 50.0, vibration_scale=bad)

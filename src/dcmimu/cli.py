@@ -576,6 +576,8 @@ def platforms(platforms, rates, grades, seeds, estimators, out, plot, start, vib
             raise InputError("--rates takes numbers and --seeds integers, comma-separated") from None
         if not (start >= 0 and math.isfinite(start)):
             raise InputError("--start must be a non-negative number of seconds")
+        if not (vibration >= 0 and math.isfinite(vibration)):
+            raise InputError("--vibration must be a non-negative number (1 = the platform's own vibration)")
         cases = rb.platform_cases([p.strip() for p in platforms.split(",") if p.strip()], rs,
                                   [g.strip() for g in grades.split(",") if g.strip()], ss, start_s=start,
                                   vibration_scale=vibration)
@@ -663,6 +665,8 @@ def simulate(test, output, device, grade, rate, seed, bias, jitter, drop, durati
             raise InputError(f"--start is for the platforms ({', '.join(sim.PLATFORMS)})")
         if vibration is not None and not platform:
             raise InputError(f"--vibration is for the platforms ({', '.join(sim.PLATFORMS)})")
+        if vibration is not None and not (vibration >= 0 and math.isfinite(vibration)):
+            raise InputError("--vibration must be a non-negative number (1 = the platform's own vibration)")
         if platform:
             s = sim.platform_recording(test, rate, grade or "consumer", seed=seed, duration_s=duration, start_s=start,
                                        vibration_scale=1.0 if vibration is None else vibration)
