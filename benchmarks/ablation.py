@@ -47,6 +47,7 @@ def main() -> None:
         ("  low-pass not coupled to the bias", D.with_values({"lowpass.bias_coupling": False}), 1),
         ("  bias prior 5.7 deg/s (paper's 0.1 rad/s)", D.replace(p_bias2_init=0.1**2), 1),
         ("  bias prior 20 deg/s (before)", D.replace(p_bias2_init=math.radians(20.0)**2), 1),
+        ("  no gap handling (gap_s 0, before)", D.replace(gap_s=0.0), 1),
         ("  no start window (start=None)", D.replace(start=None), 1),
         ("  start window 0.25 s (before)", D.replace(start=D.start.replace(window_s=0.25)), 1),
         ("  no start extension (extend_s=0)", D.replace(start=D.start.replace(extend_s=0.0)), 1),

@@ -162,6 +162,10 @@ def test_timing_problems_are_said_in_words():
     gap = s.t.copy()
     gap[1500:] += 3600.0
     assert "gap" in said(t=gap) and "3.6e+03 s" in said(t=gap)
+    assert "jitter" not in said(t=gap)  # a pause in a regular log is said once, as a gap
+    pause = s.t.copy()
+    pause[1500:] += 5.0
+    assert "gap" in said(t=pause) and "jitter" not in said(t=pause)
     assert "kHz" in said(t=s.t / 1500.0)
     rng = np.random.default_rng(0)
     assert "jitter" in said(t=np.cumsum(rng.uniform(0.001, 0.03, len(s.t))))

@@ -93,3 +93,75 @@ def test_a_slow_steady_turn_is_not_taken_for_a_gyro_bias():
     no_gate = estimate(w, acc, rate=rate, params=Params().with_values({"rest.gate": 0.0}))
     assert abs(np.unwrap(with_gate.yaw)[-1] - yaw_true) < np.radians(1.0)
     assert abs(np.unwrap(no_gate.yaw)[-1] - yaw_true) > np.radians(20.0)
+
+
+def _with_gap(platform, grade, gap_s, params, at=4000, rate=100.0):
+    """The simulated platform (seed 3) with ``gap_s`` seconds missing at sample ``at``: the
+    inclination RMSE over the 10 s after the gap and beyond, the largest bias error beyond, and
+    the status of the step after the gap."""
+    from dcmimu.experiments.metrics import error_angles
+    from dcmimu.simulate.platforms import platform_recording
+
+    s = platform_recording(platform, rate, grade, seed=3)
+    t = np.arange(len(s.gyr)) / rate
+    b = at + int(round(gap_s * rate))
+    keep = np.r_[0:at, b:len(t)]
+    with pytest.warns(Warning, match="gap"):
+        r = estimate(s.gyr[keep], s.acc[keep], t=t[keep], params=params)
+    inc = np.degrees(error_angles(r.quat, s.quat[keep], None)["inclination"])
+    tk = t[keep]
+    soon, late = (tk >= t[b]) & (tk < t[b] + 10.0), tk >= t[b] + 10.0
+    berr = np.degrees(np.abs(r.bias[late] - s.gyr_bias_true[keep][late])).max()
+    return np.sqrt(np.mean(inc[soon] ** 2)), np.sqrt(np.mean(inc[late] ** 2)), berr, r.status[at]
+
+
+@pytest.mark.parametrize("gap_s", [0.5, 2.0])
+def test_a_gap_in_the_log_is_not_integrated_as_one_long_step(gap_s):
+    """Integrated over the gap, one sample's rate turned a hand's c by tens of degrees, the follow
+    and slow-innovation statistics took the jump for the accelerometer not following gravity,
+    and the filter stayed 10-100 deg off for tens of seconds, its bias learning the error; with
+    the gap handled the tilt is found again within seconds and the bias is kept."""
+    from dcmimu._kernels import dcm as k
+
+    soon, late, berr, status = _with_gap("handheld", "industrial", gap_s, Params())
+    assert status == k.STATUS_RESTARTED
+    assert soon < 2.0 and late < 0.15 and berr < 0.1  # 0.63-1.37, 0.07-0.08, 0.02; no gap 0.06, 0.01
+    off = _with_gap("handheld", "industrial", gap_s, Params(gap_s=0.0))
+    assert off[0] > 10.0 and off[1] > 1.5 and off[2] > 0.5  # measured 12-98 deg, 1.8-45, 0.8-2.2
+    assert off[3] != k.STATUS_RESTARTED
+
+
+def test_a_gap_keeps_a_level_vehicles_tilt():
+    """A vehicle turning about the vertical keeps its tilt across a gap: c is kept and its
+    variance grows by no more than the tilt's recent spread, so the young low-pass, off by the
+    centripetal acceleration, does not take it over (grown by the tilt rate alone: 6.8 deg
+    over the next 10 s; c taken from the accelerometer instead: 16-23)."""
+    soon, late, berr, _ = _with_gap("vehicle", "industrial", 5.0, Params())
+    assert soon < 4.0 and late < 4.0 and berr < 0.35  # measured 2.5, 3.1, 0.23; no gap 4.5, 3.3
+
+
+def test_gap_s_is_validated_and_paper_has_none():
+    assert Params.paper().gap_s == 0.0
+    for bad in (-1.0, float("nan"), 1e6):
+        with pytest.raises(Exception, match="gap_s"):
+            Params(gap_s=bad)
+
+
+def test_the_smoother_crosses_a_gap():
+    """The smoother's passes with the bias given start from a tiny variance of c; across a gap
+    the tilt's growth is not capped by it (the RTS pass, the two passes and their fusion stay
+    within a fraction of a degree of the recording without the gap)."""
+    from dcmimu.experiments.metrics import error_angles
+    from dcmimu.simulate.platforms import platform_recording
+
+    s = platform_recording("handheld", 100.0, "industrial", seed=3)
+    t = np.arange(len(s.gyr)) / 100.0
+    keep = np.r_[0:4000, 4200:len(t)]
+
+    def incl(params):
+        with pytest.warns(Warning, match="gap"):
+            r = estimate(s.gyr[keep], s.acc[keep], t=t[keep], params=params, smooth=True)
+        return np.degrees(np.sqrt(np.mean(error_angles(r.quat, s.quat[keep], None)["inclination"] ** 2)))
+
+    assert incl(Params()) < 0.3  # measured 0.07 (no gap 0.04)
+    assert incl(Params(gap_s=0.0)) > 5.0  # 25

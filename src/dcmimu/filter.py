@@ -60,7 +60,9 @@ class Result:
         0 full step, 1 predict only (accelerometer missing, or beyond any sensor's range:
         over 1e4 m/s²), 2 skipped (gyroscope missing, or over 1000 rad/s), 3 restarted (the
         step would have left the state non-finite; the filter started again from this
-        sample, the yaw kept).
+        sample, the yaw kept; or it ended a gap longer than ``Params.gap_s``, with an update:
+        the tilt made uncertain and the accelerometer low-pass begun again, the bias and the
+        yaw kept).
     dt : (N,) ndarray
         Sample period used for each row, s.
     cov : (N, n, n) ndarray or None
@@ -379,18 +381,22 @@ def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
     n = h.size
     constant = n > 0 and h[0] == h[-1] and bool((h == h[0]).all())  # from a rate: no gaps, no jitter
     med = float(h[0]) if constant else float(np.median(h))
+    big = np.zeros(0, dtype=np.int64)
     if n > 2 and not constant:
         big = np.flatnonzero(h[1:] > max(10.0 * med, 0.5)) + 1
         if big.size:
             k = int(big[np.argmax(h[big])])
             msgs.append(f"{big.size} gap(s) in the timestamps, the longest {h[k]:.3g} s before sample {k + 1} "
-                        f"(the median step is {med:.3g} s): the attitude is predicted across a gap, so the yaw "
-                        "and tilt may jump there")
+                        f"(the median step is {med:.3g} s): the motion across a gap is unknown, so the yaw "
+                        "and tilt may jump there (beyond Params.gap_s the filter does not integrate "
+                        "the gyroscope over it: the tilt is found again from the accelerometer, the bias kept)")
     if n > 2 and 1.0 / med > 2e4:
         msgs.append(f"the timestamps give {1.0 / med / 1e3:.0f} kHz, faster than IMUs log: is the time column "
                     "in the unit you said (CLI: --time-unit)?")
     if n > 2 and not constant:
-        jit = float(np.std(h[1:]) / med)
+        # over the steps that are not gaps (said above): one pause in a log is not jitter
+        steps = np.delete(h[1:], big - 1) if big.size else h[1:]
+        jit = float(np.std(steps) / med) if steps.size else 0.0
         if jit > 0.5:
             msgs.append(f"the sample period varies by {100 * jit:.0f} % (std/median): heavy timing jitter or "
                         "dropped samples; the filter uses each step's own period")

@@ -614,13 +614,15 @@ NEEDS: dict[str, tuple[str, str]] = {
 ADDED_LATER = ("slow_innovation", "start")
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
-NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init")
+NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init",
+                "gap_s")
 BOOL_FIELDS = ("joseph", "rate_independent")
 RANGES = {
     "g0": (0.5, 100.0),            # m/s^2: from a small moon to far beyond Jupiter
     "p_dcm2_init": (0.0, 100.0),   # c is a unit vector
     "p_dcm2_accel_init": (0.0, 100.0),
     "p_bias2_init": (0.0, 1e4),    # (rad/s)^2
+    "gap_s": (0.0, 1e5),           # s (the kernel's longest step)
 }
 
 
@@ -690,6 +692,23 @@ class Params:
     q_scale2 : float
         Extra DCM process noise for gyroscope scale-factor and misalignment errors, which grow
         with the rate: Q_cc += h·q_scale2·|ω̂|² (dimensionless²·s). 0 = off (paper).
+    gap_s : float
+        Seconds (default 0.25; 0 = off, paper). A step longer than this is a gap in the log (a
+        dropped connection, a paused logger, a run of missing gyroscope samples): the motion
+        across it is unknown: the sample after it stands for its last ``gap_s`` seconds
+        only. c is kept, its variance grown by the tilt the sensor may have made over the
+        rest, the mean squared tilt rate times that time squared but no more than twice the
+        tilt's recent spread (a vehicle stays level however long the gap, a hand does not);
+        the accelerometer low-pass, the follow window and the still period begin again; the
+        bias and scale estimates and their covariance are kept, and so is the yaw (unknown
+        across the gap). Integrated over a gap instead, one sample's rate turned c by an angle
+        the sensor never turned, the bias hold took that jump for the accelerometer not
+        following gravity, and a simulated handheld with 2 s missing was 98° off for 10 s
+        and 45° for the rest of the log (``benchmarks/gaps.py``). Over 0.25 s a hand's or a
+        multirotor's rate changes too much for one sample to stand for it; the slowest logs
+        this filter is made for (30 Hz) step by 0.033 s. Such a step returns status 3.
+        Needs ``bias_hold`` with ``noise_z`` for the tilt's growth (without, c is kept as
+        it was).
     lowpass : LowPass or None
         The accelerometer low-pass carried along by the gyroscope.
     slow_turn : SlowTurn or None
@@ -728,6 +747,7 @@ class Params:
     prediction: Prediction = "exact"
     rate_independent: bool = True
     q_scale2: float = 1e-5
+    gap_s: float = 0.25
     lowpass: Optional[LowPass] = LowPass()
     slow_turn: Optional[SlowTurn] = SlowTurn()
     sustained: Optional[Sustained] = Sustained()
@@ -941,6 +961,7 @@ PAPER = dict(
     g0=9.8189, q_dcm2=0.1**2, q_bias2=0.0001**2, r_acc2=0.5**2, r_a2=10.0**2, p_dcm2_init=1.0**2,
     p_bias2_init=0.1**2, p_dcm2_accel_init=0.0, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0), yaw_method="published",
     joseph=True, s_clamp=0.0, p_increment=0.0, prediction="first_order", rate_independent=False, q_scale2=0.0,
+    gap_s=0.0,
     **{name: None for name in GROUPS},
 )
 

@@ -215,6 +215,54 @@ def _restart(st, cfg, ax, ay, az, acc_ok):
 
 
 @njit(**_STAGE)
+def _across_gap(st, cfg, h):
+    """Stage 0: a step longer than GAP_S. The motion across it is unknown: this sample's rate
+    over the whole gap would turn c by an angle the sensor never turned (a hand at 50 deg/s
+    over 2 s: 100 deg), and the follow and slow-innovation statistics would take that jump
+    for the accelerometer not following gravity. The sample's rate stands for the last GAP_S
+    of the gap only (the period returned, to integrate it over); c's variance (per axis)
+    grows by the tilt the sensor may have made over the rest of it, dh = h - GAP_S: D dh^2 / 3 (D
+    the mean squared tilt rate of the follow statistics), but no more than two tilts drawn
+    from the spread the recent past showed differ by, 2 CVAR / 3 (a vehicle's tilt stays
+    within a few degrees however long the gap, a hand's does not); at most 1; c is no
+    longer correlated with b and k. The carried low-pass starts again from the next sample
+    (its samples were carried by a rotation nobody measured), as do the follow window, the
+    direction-noise differences and the still period. b, k, their covariance (grown by
+    their random walk over dh) and the yaw are kept."""
+    n = 9 if st[I_NINE] != 0.0 else 6
+    hs = cfg[C_GAP_S]
+    # the tilt: c uncorrelated with b and k, its variance grown
+    D = st[I_TILT2] if cfg[C_HOLD] > 0.0 else 0.0
+    dh = h - hs  # what this sample's rate does not stand for
+    grow = min(D * dh * dh, 2.0 * st[I_CVAR]) / 3.0 if D > 0.0 else 0.0
+    for i in range(3):
+        for j in range(i, n):
+            if j >= 3:
+                st[I_P + tri(i, j, n)] = 0.0
+        v = st[I_P + tri(i, i, n)]
+        st[I_P + tri(i, i, n)] = max(v, min(v + grow, 1.0))  # 1: a unit vector's components
+    f = dh if cfg[C_DENSITY] != 0.0 else h * h - hs * hs  # the prediction adds the rest
+    for i in range(3, 6):
+        st[I_P + tri(i, i, n)] += f * cfg[C_Q_BIAS2]
+    if n == 9:
+        for i in range(6, 9):
+            st[I_P + tri(i, i, n)] += f * cfg[C_Q_SCALE_K]
+    # the carried low-pass and its sensitivities start again (not the start window: c is kept)
+    st[I_W] = 0.0
+    st[I_WSTART] = 0.0
+    st[I_WEXT] = 0.0
+    for i in range(9):
+        st[I_SLP + i] = 0.0
+        st[I_SK + i] = 0.0
+    # a new follow window (from the next sample), new second differences, a new still period
+    _put3(st[I_APREV:I_APREV + 3], 0.0, 0.0, 0.0)
+    _put3(st[I_ELAST:I_ELAST + 3], 0.0, 0.0, 0.0)
+    st[I_FOLT] = 0.0
+    st[I_REST_T] = 0.0
+    return hs
+
+
+@njit(**_STAGE)
 def init_cov9(st, p_scale2):
     """Turn the 6-state triangle in P into the 9-state one; the scale errors uncorrelated,
     variance p_scale2."""
@@ -563,6 +611,26 @@ def _follow_stats(st, cfg, ax, ay, az, h):
 
 
 @njit(**_STAGE)
+def _mean_spread(st, k, iw, im, iv, ix):
+    """The mean st[im:im + 3] of the 3-vector st[ix:ix + 3] and its spread st[iv] = |x -
+    mean|^2, low-passed with gain k and normalised by the weight of the data so far, st[iw]."""
+    st[iw] += k * (1.0 - st[iw])
+    k /= st[iw]
+    v = 0.0
+    for i in range(3):
+        st[im + i] += k * (st[ix + i] - st[im + i])
+        d = st[ix + i] - st[im + i]
+        v += d * d
+    st[iv] += k * (v - st[iv])
+
+
+@njit(**_STAGE)
+def _tilt_spread(st):
+    """CMEAN, CVAR: c and its spread over follow_s (the gain of UNOISE), for :func:`_across_gap`."""
+    _mean_spread(st, st[I_KNOISE], I_CW, I_CMEAN, I_CVAR, I_C)
+
+
+@njit(**_STAGE)
 def _minus_turned(A, v0, v1, v2, st, i):
     """v - A st[i:i + 3]."""
     l0 = st[i]
@@ -699,15 +767,7 @@ def _slow_innovation_variance(st, cfg):
         y = st[I_Z + i] / g0 - st[I_C + i]
         st[I_INS + i] += ks * (y - st[I_INS + i])
         st[I_INS2 + i] += ks * (st[I_INS + i] - st[I_INS2 + i])
-    kv = st[I_KINV]
-    st[I_INW] += kv * (1.0 - st[I_INW])
-    kv /= st[I_INW]
-    v = 0.0
-    for i in range(3):
-        st[I_INM + i] += kv * (st[I_INS2 + i] - st[I_INM + i])
-        d = st[I_INS2 + i] - st[I_INM + i]
-        v += d * d
-    st[I_INV] += kv * (v - st[I_INV])
+    _mean_spread(st, st[I_KINV], I_INW, I_INM, I_INV, I_INS2)
     kap, D, E = _follow_parts(st, cfg)
     u = (1.0 - kap) * D / E  # shown not to follow gravity (0 without data)
     return cfg[C_SLOWINN_R_S] * st[I_INV] * u
@@ -1092,7 +1152,8 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     (m/s^2), ``h`` sample period (s). Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer
     not finite, or beyond ACC_LIMIT), STATUS_SKIPPED (gyroscope not finite or beyond
     GYR_LIMIT: nothing changes, h is carried over) or STATUS_RESTARTED (the step would have
-    left the state non-finite: the filter starts again from this sample). With every option
+    left the state non-finite: the filter starts again from this sample; or, with an update,
+    h with what skipped samples carried over is longer than GAP_S: :func:`_across_gap`). With every option
     of ``cfg`` off this is the published filter."""
     st[I_NSTEP] += 1.0
     st[I_HOLDF] = 0.0
@@ -1100,6 +1161,9 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         return _skip(st, h)
     h = h + st[I_PEND]
     st[I_PEND] = 0.0
+    gap = cfg[C_GAP_S] > 0.0 and h > cfg[C_GAP_S] and st[I_NSTEP] > 1.0
+    if gap:
+        h = _across_gap(st, cfg, h)
     acc_ok = abs(ax) < ACC_LIMIT and abs(ay) < ACC_LIMIT and abs(az) < ACC_LIMIT
     _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h)
     nine = st[I_NINE] != 0.0
@@ -1141,10 +1205,12 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
         if nine:
             _shift_by(st, I_SK, st[I_K] - k0, st[I_K + 1] - k1, st[I_K + 2] - k2)
     _project(st, nine, status == STATUS_OK, ax, ay, az, cfg[C_G0])
+    if st[I_KNOISE] > 0.0 and cfg[C_GAP_S] > 0.0:
+        _tilt_spread(st)
     _yaw(st, cfg, gx, gy, gz, h, nine)
     if not _state_finite(st):
         return _restart(st, cfg, ax, ay, az, acc_ok)
-    return status
+    return STATUS_RESTARTED if gap and status == STATUS_OK else status
 
 
 @njit(**_STAGE)

@@ -63,6 +63,9 @@ STATE = (
     ("ULAST", 3, "with bias_hold.noise_z: the accelerometer direction (unit) of the previous sample"),
     ("ELAST", 3, "with bias_hold.noise_z: the previous step's residual u - A u_prev"),
     ("UNOISE", 1, "with bias_hold.noise_z: the direction's noise variance per axis, from its second differences"),
+    ("CMEAN", 3, "with bias_hold.noise_z: c low-passed over bias_hold.follow_s (weight-normalised by CW)"),
+    ("CVAR", 1, "with bias_hold.noise_z: |c - CMEAN|^2 low-passed alike, the spread of the tilt (a gap's bound)"),
+    ("CW", 1, "weight of the data in CMEAN and CVAR"),
     ("KAPK", 1, "k / (2 - k) of the latest window's gain k: the variance of the low-passed statistics per window's"),
     ("KAPT", 1, "length of the latest window, s"),
     ("TILT2", 1, "D: low-passed squared rate at which the gyroscope turns the accelerometer direction "
@@ -129,6 +132,7 @@ CONFIG = (
     ("FILL_FOLLOW", "lowpass.fill_follow", FLAG, "1 = R / (W + (1 - W) o) while the low-pass fills, o the bias hold's "
                                                  "openness (0 = R / W)"),
     ("P_DCM2_ACCEL", "p_dcm2_accel_init", VALUE, "variance of c once taken from the accelerometer; 0 = keep"),
+    ("GAP_S", "gap_s", VALUE, "a step longer than this, s, is a gap: the tilt starts again, b and k kept; 0 = off"),
     ("Q_SCALE2", "q_scale2", VALUE, "rate-proportional DCM noise: Q_cc += q_scale2 |w|^2 (h or h^2)"),
     ("REST_GYR", "rest.gyr_thresh", VALUE, "rest detection: gyroscope deviation threshold, rad/s; 0 = off"),
     ("REST_ACC", "rest.acc_thresh", VALUE, "rest detection: accelerometer deviation threshold, m/s^2"),
