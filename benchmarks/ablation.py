@@ -48,6 +48,7 @@ def main() -> None:
         ("  bias prior 5.7 deg/s (paper's 0.1 rad/s)", D.replace(p_bias2_init=0.1**2), 1),
         ("  bias prior 20 deg/s (before)", D.replace(p_bias2_init=math.radians(20.0)**2), 1),
         ("  no gap handling (gap_s 0, before)", D.replace(gap_s=0.0), 1),
+        ("  no glitch test (gyr_jump 0, before)", D.replace(gyr_jump=0.0), 1),
         ("  no start window (start=None)", D.replace(start=None), 1),
         ("  start window 0.25 s (before)", D.replace(start=D.start.replace(window_s=0.25)), 1),
         ("  no start extension (extend_s=0)", D.replace(start=D.start.replace(extend_s=0.0)), 1),

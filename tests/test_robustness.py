@@ -165,3 +165,53 @@ def test_the_smoother_crosses_a_gap():
 
     assert incl(Params()) < 0.3  # measured 0.07 (no gap 0.04)
     assert incl(Params(gap_s=0.0)) > 5.0  # 25
+
+
+def test_a_gyroscope_glitch_is_skipped():
+    """One wild gyroscope reading (35 rad/s on x for one sample: a full-scale spike of a
+    +-2000 deg/s part) turned c by 20 deg; on a vehicle, whose accelerometer the hold rightly
+    distrusts, that error lasted: 15 deg 40 s later. Skipped as a glitch, it changes nothing."""
+    from dcmimu._kernels import dcm as k
+    from dcmimu.experiments.metrics import error_angles
+    from dcmimu.simulate.platforms import platform_recording
+
+    s = platform_recording("vehicle", 100.0, "industrial", seed=3)
+    g = s.gyr.copy()
+    g[4000, 0] += 35.0
+
+    def incl(gyr, params):
+        r = estimate(gyr, s.acc, rate=100.0, params=params)
+        return np.degrees(error_angles(r.quat, s.quat, None)["inclination"]), r.status
+
+    clean, _ = incl(s.gyr, Params())
+    spiked, status = incl(g, Params())
+    assert status[4000] == k.STATUS_SKIPPED and status[4001] == k.STATUS_OK
+    assert np.abs(spiked - clean)[4000:].max() < 0.05
+    off, _ = incl(g, Params(gyr_jump=0.0))
+    assert off[5000] > 10.0 and off[8000] > 5.0  # measured 20 and 15 deg
+
+
+def test_a_real_jump_of_the_rate_costs_one_sample():
+    """A spin about the vertical that starts and stops at once (0 -> 12 rad/s -> 0 between two
+    samples): each jump's first sample is skipped, its time goes to the next, which reads the
+    same rate, so the heading turns as it would without the glitch test."""
+    rate, n = 100.0, 1000
+    gyr = np.zeros((n, 3))
+    gyr[500:550, 2] = 12.0  # 0.5 s at 12 rad/s: 6 rad
+    acc = np.tile([0.0, 0.0, 9.8189], (n, 1))
+    with pytest.warns(Warning, match="saturates"):
+        on = estimate(gyr, acc, rate=rate)
+    with pytest.warns(Warning, match="saturates"):  # 5 % of the samples at one value
+        off = estimate(gyr, acc, rate=rate, params=Params(gyr_jump=0.0))
+    assert set(np.flatnonzero(on.status == 2)) == {500, 550}
+    d = np.degrees(np.abs(np.angle(np.exp(1j * (on.yaw - off.yaw)))))
+    taken = on.status != 2  # a skipped row holds the state before it: one sample behind
+    assert d[taken].max() < 0.01 and d[~taken].max() > 5.0  # 12 rad/s for 10 ms: 6.9 deg
+    assert abs(np.unwrap(on.yaw)[-1] - np.unwrap(on.yaw)[0] - 6.0) < 0.02
+
+
+def test_gyr_jump_is_validated_and_paper_has_none():
+    assert Params.paper().gyr_jump == 0.0
+    for bad in (-1.0, float("nan"), 1e5):
+        with pytest.raises(Exception, match="gyr_jump"):
+            Params(gyr_jump=bad)

@@ -58,7 +58,7 @@ class Result:
         The DCM vector c (unit): gravity direction in the sensor frame.
     status : (N,) ndarray of int8
         0 full step, 1 predict only (accelerometer missing, or beyond any sensor's range:
-        over 1e4 m/s²), 2 skipped (gyroscope missing, or over 1000 rad/s), 3 restarted (the
+        over 1e4 m/s²), 2 skipped (gyroscope missing, over 1000 rad/s, or a glitch: ``Params.gyr_jump``), 3 restarted (the
         step would have left the state non-finite; the filter started again from this
         sample, the yaw kept; or it ended a gap longer than ``Params.gap_s``, with an update:
         the tilt made uncertain and the accelerometer low-pass begun again, the bias and the

@@ -615,7 +615,7 @@ ADDED_LATER = ("slow_innovation", "start")
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
 NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init",
-                "gap_s")
+                "gyr_jump", "gap_s")
 BOOL_FIELDS = ("joseph", "rate_independent")
 RANGES = {
     "g0": (0.5, 100.0),            # m/s^2: from a small moon to far beyond Jupiter
@@ -623,6 +623,7 @@ RANGES = {
     "p_dcm2_accel_init": (0.0, 100.0),
     "p_bias2_init": (0.0, 1e4),    # (rad/s)^2
     "gap_s": (0.0, 1e5),           # s (the kernel's longest step)
+    "gyr_jump": (0.0, 1e4),        # rad/s
 }
 
 
@@ -692,6 +693,15 @@ class Params:
     q_scale2 : float
         Extra DCM process noise for gyroscope scale-factor and misalignment errors, which grow
         with the rate: Q_cc += h·q_scale2·|ω̂|² (dimensionless²·s). 0 = off (paper).
+    gyr_jump : float
+        Rad/s (default 10, 573 °/s; 0 = off, paper). A gyroscope sample further than this from
+        the last one taken is a glitch (a bus error, a full-scale spike of a ±1000 or ±2000 °/s
+        part) and is skipped like a missing one, status 2; the next sample is taken whatever
+        it reads, so a real jump of the rate costs one sample (its time goes to the next).
+        One spike of 35 rad/s at 100 Hz turned c by 20°, and a vehicle, whose accelerometer
+        the bias hold and the slow-innovation variance rightly distrust, was still 15° off
+        40 s later (``tests/test_robustness.py``). The largest change between two samples on
+        the shared recordings is 4.8 rad/s (BROAD's tapping trial, 286 Hz).
     gap_s : float
         Seconds (default 0.25; 0 = off, paper). A step longer than this is a gap in the log (a
         dropped connection, a paused logger, a run of missing gyroscope samples): the motion
@@ -747,6 +757,7 @@ class Params:
     prediction: Prediction = "exact"
     rate_independent: bool = True
     q_scale2: float = 1e-5
+    gyr_jump: float = 10.0
     gap_s: float = 0.25
     lowpass: Optional[LowPass] = LowPass()
     slow_turn: Optional[SlowTurn] = SlowTurn()
@@ -961,7 +972,7 @@ PAPER = dict(
     g0=9.8189, q_dcm2=0.1**2, q_bias2=0.0001**2, r_acc2=0.5**2, r_a2=10.0**2, p_dcm2_init=1.0**2,
     p_bias2_init=0.1**2, p_dcm2_accel_init=0.0, x0=(0.0, 0.0, 1.0, 0.0, 0.0, 0.0), yaw_method="published",
     joseph=True, s_clamp=0.0, p_increment=0.0, prediction="first_order", rate_independent=False, q_scale2=0.0,
-    gap_s=0.0,
+    gyr_jump=0.0, gap_s=0.0,
     **{name: None for name in GROUPS},
 )
 

@@ -1146,18 +1146,39 @@ def _skip(st, h):
     return STATUS_SKIPPED
 
 
+@njit(**_STAGE)
+def _glitch(st, cfg, gx, gy, gz):
+    """Is this gyroscope sample a glitch? It is when it lies further than GYR_JUMP from the last
+    sample taken and the sample before was not skipped as one: a single wild reading (a bus
+    error, a full-scale spike) is skipped like a missing one, a real jump of the rate is
+    taken from its second sample on (the skipped sample's time goes to it). Keeps GLAST."""
+    jump = cfg[C_GYR_JUMP]
+    if jump > 0.0 and st[I_NSTEP] > 1.0 and st[I_JUMPED] == 0.0:
+        d0 = gx - st[I_GLAST]
+        d1 = gy - st[I_GLAST + 1]
+        d2 = gz - st[I_GLAST + 2]
+        if d0 * d0 + d1 * d1 + d2 * d2 > jump * jump:
+            st[I_JUMPED] = 1.0
+            return True
+    st[I_JUMPED] = 0.0
+    _put3(st[I_GLAST:I_GLAST + 3], gx, gy, gz)
+    return False
+
+
 @njit(**_NB)
 def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     """Advance the filter by one sample: ``g*`` gyroscope (rad/s), ``a*`` accelerometer
     (m/s^2), ``h`` sample period (s). Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer
-    not finite, or beyond ACC_LIMIT), STATUS_SKIPPED (gyroscope not finite or beyond
-    GYR_LIMIT: nothing changes, h is carried over) or STATUS_RESTARTED (the step would have
+    not finite, or beyond ACC_LIMIT), STATUS_SKIPPED (gyroscope not finite, beyond
+    GYR_LIMIT or a glitch, :func:`_glitch`: nothing changes, h is carried over) or STATUS_RESTARTED (the step would have
     left the state non-finite: the filter starts again from this sample; or, with an update,
     h with what skipped samples carried over is longer than GAP_S: :func:`_across_gap`). With every option
     of ``cfg`` off this is the published filter."""
     st[I_NSTEP] += 1.0
     st[I_HOLDF] = 0.0
     if not (abs(gx) < GYR_LIMIT and abs(gy) < GYR_LIMIT and abs(gz) < GYR_LIMIT):  # also NaN
+        return _skip(st, h)
+    if _glitch(st, cfg, gx, gy, gz):
         return _skip(st, h)
     h = h + st[I_PEND]
     st[I_PEND] = 0.0

@@ -34,6 +34,8 @@ STATE = (
     ("ACC", 3, "non-gravitational acceleration a = z - g0 c, m/s^2; NaN without an update"),
     ("PEND", 1, "time carried over from skipped gyroscope samples, s"),
     ("SKIP", 1, "number of skipped gyroscope samples"),
+    ("GLAST", 3, "the last gyroscope sample the filter took, rad/s (for gyr_jump)"),
+    ("JUMPED", 1, "1 while the sample before was skipped as a jump (gyr_jump): the next is taken"),
     ("NSTEP", 1, "number of steps taken"),
     ("INIT", 1, "1 once c has been taken from the accelerometer"),
     ("P0C", 1, "the initial variance of c (p_dcm2_init), kept for a restart"),
@@ -132,6 +134,8 @@ CONFIG = (
     ("FILL_FOLLOW", "lowpass.fill_follow", FLAG, "1 = R / (W + (1 - W) o) while the low-pass fills, o the bias hold's "
                                                  "openness (0 = R / W)"),
     ("P_DCM2_ACCEL", "p_dcm2_accel_init", VALUE, "variance of c once taken from the accelerometer; 0 = keep"),
+    ("GYR_JUMP", "gyr_jump", VALUE, "a gyroscope sample this far from the last one taken, rad/s, is skipped once "
+                                    "(a glitch); 0 = off"),
     ("GAP_S", "gap_s", VALUE, "a step longer than this, s, is a gap: the tilt starts again, b and k kept; 0 = off"),
     ("Q_SCALE2", "q_scale2", VALUE, "rate-proportional DCM noise: Q_cc += q_scale2 |w|^2 (h or h^2)"),
     ("REST_GYR", "rest.gyr_thresh", VALUE, "rest detection: gyroscope deviation threshold, rad/s; 0 = off"),
