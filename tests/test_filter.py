@@ -833,6 +833,10 @@ def test_params_files_round_trip_and_old_layouts_load(tmp_path):
     assert doc["format"] == "dcmimu-params" and doc["version"] == 2 and doc["fitted"] == ["q_dcm2"]
     assert Params.load(f) == p
     assert doc["params"]["bias_hold"]["fraction"] == 0.5 and Params.from_dict(Params.paper().to_dict()) == Params.paper()
+    # the published filter written before gyr_jump and gap_s existed is still the published filter
+    before = {k: v for k, v in Params.paper().to_dict().items() if k not in ("gyr_jump", "gap_s")}
+    assert Params.from_dict(before) == Params.paper()
+    assert Params.from_dict({"q_dcm2": 2e-5}).gap_s == Params().gap_s  # a partial file: the defaults
     # a version-1 file (flat fields, written by dcmimu before the option groups)
     v1 = pathlib.Path(__file__).parent / "data" / "params_v1.json"
     # (it spells out the accelerometer threshold, the scale prior and the motion-bias std of its

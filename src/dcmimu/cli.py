@@ -39,7 +39,8 @@ yaw is relative, or absolute with a magnetometer), the quaternion (sensor to nav
 --frame, --quat-order), gyro biases and their 1-sigma in deg/s in the output frame's body
 axes; with a magnetometer heading_std_deg and mag_status (0 used, 1 disturbed and left
 out, 2 no sample, 3 new hard iron); and a status (0 full step, 1 no accelerometer update,
-2 gyroscope sample skipped, 3 filter restarted). One row per input row.
+2 gyroscope sample skipped: missing or a glitch, 3 filter restarted: after a gap or a
+non-finite state). One row per input row.
 """
 
 
@@ -304,9 +305,11 @@ def run(input, output, columns, gyr_unit, acc_unit, time_unit, delimiter, skip_r
         if rec is not None and rec.source:  # what was read, and how: units, topic, axis conversion
             click.echo(f"read {rec.source}", err=True)
         click.echo(f"{sm['samples']} samples, {sm['duration_s']:.1f} s at {sm['rate_hz']:.4g} Hz"
-                   + (f", {n_skip} gyroscope samples skipped (not finite)" if n_skip else "")
+                   + (f", {n_skip} gyroscope sample{'s' * (n_skip != 1)} skipped (not finite, or a glitch)"
+                      if n_skip else "")
                    + (f", {n_pred} without accelerometer update" if n_pred else "")
-                   + (f", the filter restarted {n_rst} times (non-finite state)" if n_rst else "")
+                   + (f", the filter restarted {n_rst} time{'s' * (n_rst != 1)} (after a gap, or a non-finite state)"
+                      if n_rst else "")
                    + (" (streamed in chunks)" if res is None else ""), err=True)
         if "mag_samples" in sm:
             click.echo(f"magnetometer: {sm['mag_samples']} samples for an absolute heading (ENU"

@@ -612,6 +612,9 @@ NEEDS: dict[str, tuple[str, str]] = {
 #: Groups added after version-2 files were first written that need another: a file without them
 #: and with the group they need off loads with them off (there is nothing for them to work on).
 ADDED_LATER = ("slow_innovation", "start")
+#: Plain fields added after version-2 files were first written: a file of the published filter
+#: (every group off) without them loads with their paper values.
+PLAIN_ADDED_LATER = ("gyr_jump", "gap_s")
 
 POSITIVE = ("g0", "q_dcm2", "r_acc2", "p_dcm2_init")
 NON_NEGATIVE = ("q_bias2", "r_a2", "p_bias2_init", "s_clamp", "p_increment", "q_scale2", "p_dcm2_accel_init",
@@ -889,6 +892,9 @@ class Params:
             needed = NEEDS[name][0]
             if needed in kw and kw[needed] is None and name not in kw:
                 kw[name] = None  # a file from before the group, with what it needs off: the filter it was
+        if all(name in kw and kw[name] is None for name in GROUPS):
+            for name in PLAIN_ADDED_LATER:  # the published filter from before them: the filter it was
+                kw.setdefault(name, PAPER[name])
         return cls(**kw)
 
     def save(self, path, **extra) -> None:
