@@ -46,6 +46,7 @@ VARIANTS = {
     "no settling after a disturbance (settle_s 0)": dict(settle_s=0.0),
     "no self-calibration (self_cal_s 0)": dict(self_cal_s=0.0),
     "no re-homing (rehome False)": dict(rehome=False),
+    "no finding again after a gap (gap_s 0)": dict(gap_s=0.0),
     "hard iron learnt all the time": dict(hard_iron_std_rel=0.02, hard_iron_noise_rel=1e-3),
     "drift-rate state (rate_std 0.01 rad/s)": dict(rate_std=0.01),
     "new-field takeover after 20 s": dict(new_field_s=20.0),

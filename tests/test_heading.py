@@ -294,3 +294,30 @@ def test_a_start_beside_a_magnet_is_undone_once_the_true_field_holds(hand):
     assert e[sim.t < 10].min() > 20.0 and e[sim.t > sim.t[k[0]] + 1].max() < 1.0
     stuck = estimate(sim.gyr, sim.acc, t=sim.t, mag=mr.mag, heading=H.HeadingParams(rehome=False))
     assert heading_err_deg(stuck, sim)[sim.t > 60].min() > 20.0      # mutation: it never gets out
+
+
+def test_a_gap_in_the_log_finds_the_heading_again(hand):
+    """2 s cut out while the hand turns (184 deg in those 2 s): the DCM filter does not turn the
+    yaw across the gap (Params.gap_s), so the heading offset is unknown after it; it is found
+    again from the first field sample that fits the reference (measured 4.6 deg at once, the
+    tilt still settling, 0.7 after 10 s). Without (HeadingParams.gap_s 0) the field is taken
+    for a disturbance and the heading stays 177 deg off."""
+    sim, mr = hand
+    q = sim.quat
+    yaw = np.unwrap(np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)))
+    i = 2000 + int(np.argmax(np.abs(yaw[2200:9200] - yaw[2000:9000])))
+    assert abs(yaw[i + 200] - yaw[i]) > np.radians(90.0)
+    keep = np.r_[0:i, i + 200:len(sim.t)]
+    t = sim.t[keep]
+    after = t - sim.t[i + 200]
+
+    def err(**kw):
+        with pytest.warns(Warning, match="gap"):
+            r = estimate(sim.gyr[keep], sim.acc[keep], t=t, mag=mr.mag[keep], heading=H.HeadingParams(**kw))
+        return np.degrees(error_angles(r.quat, sim.quat[keep], None, "none")["heading"]), r
+
+    e, r = err()
+    assert e[(after >= 0) & (after < 10)].max() < 8.0 and e[(after > 10) & (after < 40)].max() < 1.5
+    assert (r.mag_status[i:i + 100] == 0).all()  # used from the sample after the gap on
+    off, _ = err(gap_s=0.0)
+    assert off[(after > 10) & (after < 40)].min() > 90.0

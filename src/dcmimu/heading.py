@@ -120,6 +120,12 @@ class HeadingParams:
         three times as long as the reference was ever confirmed (and at least 20 s) becomes the
         reference, its horizontal part north: the filter started in a disturbance (beside a
         magnet or steel) and the reference was that disturbance.
+    gap_s : float
+        A step longer than this (s; 0 = off) is a gap in the log: the orientation's yaw was not
+        turned across it (``Params.gap_s``, the same default), so the heading offset is found
+        again from the first field sample after it that has the reference's size and dip (the
+        reference field, the hard iron and the rate kept). Without, BROAD trial 07 with 2 s cut
+        out stayed 23° off for 20 s, the field declared disturbed.
     self_cal_s, self_cal_turn : float
         Self-calibration of the hard iron: over windows of ``self_cal_s`` (s; 0 = off) in which
         the sensor turns at least ``self_cal_turn`` (rad) and most samples are found disturbed,
@@ -150,6 +156,7 @@ class HeadingParams:
     rehome: bool = True
     self_cal_s: float = 10.0
     self_cal_turn: float = math.radians(90.0)
+    gap_s: float = 0.25
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -179,7 +186,7 @@ class HeadingParams:
                    "CAND_ROT": self.candidate_turn, "NEW_FIELD_S": self.new_field_s, "REF_TAU_S": self.ref_tau_s,
                    "RECOVER": 1.0 if self.recover else 0.0, "ROLLBACK_S": self.rollback_s,
                    "SETTLE_S": self.settle_s, "SELF_S": self.self_cal_s, "SELF_TURN": self.self_cal_turn,
-                   "REHOME": 1.0 if self.rehome else 0.0}
+                   "REHOME": 1.0 if self.rehome else 0.0, "GAP_S": self.gap_s}
         return np.array([float(by_slot[row[0]]) for row in _hk.HCONFIG])
 
 

@@ -76,6 +76,7 @@ HSTATE = (
     ("SC_ROT", 1, "self-calibration window: angle turned, rad"),
     ("SC_DIST", 1, "self-calibration window: samples found disturbed"),
     ("SC_NU2", 1, "self-calibration window: sum of the squared innovations of the current model"),
+    ("REGAP", 1, "1 after a gap (GAP_S) until delta has been found again from a field sample that fits"),
     ("SCR", 166, "scratch within one step: R (9), pred, dm_dd, u, nu (3 each), P H^T (15), S^-1 (9), K (15), S (9), "
                  "the self-calibration's matrix and its Cholesky factor (36 each), its solution (6), the turn (1), "
                  "two columns of the inverse and a unit vector (6 each)"),
@@ -109,6 +110,8 @@ HCONFIG = (
     ("SELF_TURN", "self-calibration: least turn of the sensor over a window, rad"),
     ("SETTLE_S", "after a disturbance of at least SETTLE_MIN_S the update's noise is inflated by "
                  "1 + 9 exp(-t / SETTLE_S) (a fading disturbance passes the tests before it is gone), s; 0 = off"),
+    ("GAP_S", "a step longer than this, s, is a gap: delta is found again from the next field sample that fits "
+              "the reference; 0 = off"),
 )
 
 
@@ -117,17 +120,19 @@ HCFG_LEN = len(HCONFIG)
 # the slot constants, by name (a slot missing from HSTATE or HCONFIG, or one not named here, fails at import)
 (J_INIT, J_X, J_P, J_MREF, J_QPREV, J_DIST_T, J_WIN_T, J_WIN_N, J_WIN_ROT, J_HSUM, J_HSQ, J_ESUM, J_ESQ,
  J_GATE_T, J_HOME, J_GATE_ROT, J_OFF, J_GATE_N, J_GATE_F, J_GATE_D0, J_HIST, J_HIST_T, J_HIST_I, J_HIST_N,
- J_ROLLED, J_SINCE, J_CONF_T, J_RH_SUM, J_RH_SQ, J_RH_N, J_RH_T, J_RH_ROT, J_SC_ATA, J_SC_ATB, J_SC_BTB, J_SC_N, J_SC_T, J_SC_ROT, J_SC_DIST, J_SC_NU2, J_SCR) = (
+ J_ROLLED, J_SINCE, J_CONF_T, J_RH_SUM, J_RH_SQ, J_RH_N, J_RH_T, J_RH_ROT, J_SC_ATA, J_SC_ATB, J_SC_BTB, J_SC_N, J_SC_T, J_SC_ROT, J_SC_DIST, J_SC_NU2, J_REGAP,
+ J_SCR) = (
     HSTATE_OFFSETS[n] for n in (
     "INIT", "X", "P", "MREF", "QPREV", "DIST_T", "WIN_T", "WIN_N", "WIN_ROT", "HSUM", "HSQ", "ESUM", "ESQ",
     "GATE_T", "HOME", "GATE_ROT", "OFF", "GATE_N", "GATE_F", "GATE_D0", "HIST", "HIST_T", "HIST_I", "HIST_N",
-    "ROLLED", "SINCE", "CONF_T", "RH_SUM", "RH_SQ", "RH_N", "RH_T", "RH_ROT", "SC_ATA", "SC_ATB", "SC_BTB", "SC_N", "SC_T", "SC_ROT", "SC_DIST", "SC_NU2", "SCR"))
+    "ROLLED", "SINCE", "CONF_T", "RH_SUM", "RH_SQ", "RH_N", "RH_T", "RH_ROT", "SC_ATA", "SC_ATB", "SC_BTB", "SC_N", "SC_T", "SC_ROT", "SC_DIST", "SC_NU2", "REGAP",
+    "SCR"))
 _CI = {row[0]: k for k, row in enumerate(HCONFIG)}
 (D_SIGMA_REL, D_DENSITY_REL, D_Q_DELTA, D_BETA_STD0, D_Q_BETA, D_Q_H_REL, D_H_STD0_REL, D_NORM_TOL, D_DIP_TOL, D_GATE2, D_CAND_S, D_CAND_STD_REL,
- D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_REHOME, D_SELF_S, D_SELF_TURN, D_SETTLE_S) = (
+ D_CAND_ROT, D_NEW_FIELD_S, D_REF_TAU_S, D_RECOVER, D_ROLLBACK_S, D_REHOME, D_SELF_S, D_SELF_TURN, D_SETTLE_S, D_GAP_S) = (
     _CI[n] for n in (
     "SIGMA_REL", "DENSITY_REL", "Q_DELTA", "BETA_STD0", "Q_BETA", "Q_H_REL", "H_STD0_REL", "NORM_TOL", "DIP_TOL", "GATE2", "CAND_S", "CAND_STD_REL",
-    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "REHOME", "SELF_S", "SELF_TURN", "SETTLE_S"))
+    "CAND_ROT", "NEW_FIELD_S", "REF_TAU_S", "RECOVER", "ROLLBACK_S", "REHOME", "SELF_S", "SELF_TURN", "SETTLE_S", "GAP_S"))
 
 # scratch offsets inside SCR
 _S_R, _S_PRED, _S_DMDD, _S_U, _S_NU, _S_PHT, _S_SI, _S_K, _S_S, _S_M, _S_L, _S_TH, _S_TURN, _S_C0, _S_C1, _S_E = (
@@ -481,6 +486,40 @@ def _self_take_over(hs, hc, th, bh, bv, sigma, var_delta):
 
 
 @njit(**_NB)
+def _across_gap(hs):
+    """A gap: the relative yaw was not turned across it, so delta is to be found again
+    (:func:`_find_again`), and every window that sums samples in the relative navigation
+    frame (hard-iron candidates, recovery, re-homing, self-calibration) and the history of
+    delta (the roll-back's) begin again."""
+    hs[J_REGAP] = 1.0
+    _clear_window(hs)
+    _clear_gate(hs)
+    _clear_rehome(hs)
+    hs[J_HIST_N] = 0.0
+    for i in range(J_SC_ATA, J_SC_NU2 + 1):
+        hs[i] = 0.0
+
+
+@njit(**_NB)
+def _find_again(hs, hc, R, u, b):
+    """After a gap: delta from this field sample u = m - h (which fits the reference's size and
+    dip), so that its horizontal part points where the reference's does; its variance one
+    sample's, uncorrelated with the rest; the reference, the hard iron and the rate kept."""
+    e0 = R[0, 0] * u[0] + R[0, 1] * u[1] + R[0, 2] * u[2]
+    e1 = R[1, 0] * u[0] + R[1, 1] * u[1] + R[1, 2] * u[2]
+    bh = math.hypot(e0, e1)
+    hs[J_REGAP] = 0.0
+    if not bh > 0.0:
+        return
+    ref = math.atan2(hs[J_MREF + 1], hs[J_MREF])
+    hs[J_X + XD] = ref - math.atan2(e1, e0)
+    for i in range(NX):
+        hs[J_P + XD * NX + i] = 0.0
+        hs[J_P + i * NX + XD] = 0.0
+    hs[J_P + XD * NX + XD] = (hc[D_SIGMA_REL] * b / bh) ** 2
+
+
+@njit(**_NB)
 def _step_core(hs, hc, q, m, dt):
     """:func:`step` without the self-calibration."""
     sc = hs[J_SCR:J_SCR + 166]
@@ -491,6 +530,8 @@ def _step_core(hs, hc, q, m, dt):
     b = math.sqrt(mr0 * mr0 + mr1 * mr1 + mr2 * mr2)
     if hs[J_INIT] != 0.0:
         _predict(hs, hc, b, dt)
+        if hc[D_GAP_S] > 0.0 and dt > hc[D_GAP_S]:
+            _across_gap(hs)
     if not (math.isfinite(m[0]) and math.isfinite(m[1]) and math.isfinite(m[2])):
         return NO_MAG
     if hs[J_INIT] == 0.0:
@@ -504,6 +545,10 @@ def _step_core(hs, hc, q, m, dt):
     # disturbance tests: norm and dip of m - h (independent of the heading), then the innovation
     up = R[2, 0] * u[0] + R[2, 1] * u[1] + R[2, 2] * u[2]
     ok = _fits_reference(hs, hc, u, up, b)
+    if ok and hs[J_REGAP] != 0.0:
+        _find_again(hs, hc, R, u, b)
+        cd, sd = math.cos(hs[J_X + XD]), math.sin(hs[J_X + XD])
+        r0, r1 = _predict_field(hs, sc, R, m, cd, sd)
     if ok:
         rscale = 1.0
         if hc[D_SETTLE_S] > 0.0 and hs[J_SINCE] < 20.0 * hc[D_SETTLE_S]:
