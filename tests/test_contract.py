@@ -166,6 +166,9 @@ def test_timing_problems_are_said_in_words():
     pause = s.t.copy()
     pause[1500:] += 5.0
     assert "gap" in said(t=pause) and "jitter" not in said(t=pause)
+    slow = said(t=s.t * 50.0)  # 2 Hz: every step longer than gap_s
+    assert "longer than Params.gap_s" in slow
+    assert said(t=s.t * 50.0, params=Params(gap_s=1.0)) == ""
     assert "kHz" in said(t=s.t / 1500.0)
     rng = np.random.default_rng(0)
     assert "jitter" in said(t=np.cumsum(rng.uniform(0.001, 0.03, len(s.t))))

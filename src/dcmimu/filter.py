@@ -374,13 +374,18 @@ def check_units(gyr: np.ndarray, acc: np.ndarray, g0: float) -> list[str]:
     return msgs
 
 
-def check_timing(h: np.ndarray, gyr: np.ndarray) -> list[str]:
+def check_timing(h: np.ndarray, gyr: np.ndarray, gap_s: float = 0.0) -> list[str]:
     """Plain-language doubts about the timing and the gyroscope (empty when they look right):
-    gaps, heavy jitter, a rate no IMU logs at, a gyroscope stuck at its full scale."""
+    gaps, heavy jitter, a rate no IMU logs at, a log so slow that every step is a gap
+    (``gap_s``, :class:`Params`), a gyroscope stuck at its full scale."""
     msgs = []
     n = h.size
     constant = n > 0 and h[0] == h[-1] and bool((h == h[0]).all())  # from a rate: no gaps, no jitter
     med = float(h[0]) if constant else float(np.median(h))
+    if n > 2 and gap_s > 0.0 and med > gap_s:
+        msgs.append(f"the median sample period, {med:.3g} s, is longer than Params.gap_s ({gap_s:g} s): every step "
+                    "is taken for a gap in the log, and the gyroscope is integrated over gap_s of it only; for a log "
+                    f"this slow set Params(gap_s=...) above {med:.3g} s")
     big = np.zeros(0, dtype=np.int64)
     if n > 2 and not constant:
         big = np.flatnonzero(h[1:] > max(10.0 * med, 0.5)) + 1
@@ -495,7 +500,7 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
         warnings.warn(msg, UnitsWarning, stacklevel=2)
     if not (np.isfinite(g[0]).all() or np.isfinite(g).all(axis=1).any()):  # the first row settles it mostly
         raise InputError("no gyroscope sample is finite: nothing to estimate from (is the gyroscope column empty?)")
-    for msg in check_timing(h, g):
+    for msg in check_timing(h, g, params.gap_s):
         warnings.warn(msg, TimingWarning, stacklevel=2)
 
     m = None if mag is None else _heading.as_mag(mag, n, require_sample=state is None or state.heading is None)

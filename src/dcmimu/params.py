@@ -719,7 +719,8 @@ class Params:
         following gravity, and a simulated handheld with 2 s missing was 98° off for 10 s
         and 45° for the rest of the log (``benchmarks/gaps.py``). Over 0.25 s a hand's or a
         multirotor's rate changes too much for one sample to stand for it; the slowest logs
-        this filter is made for (30 Hz) step by 0.033 s. Such a step returns status 3.
+        this filter is made for (30 Hz) step by 0.033 s. Such a step returns status 3; a log
+        whose median step is longer than ``gap_s`` draws a warning (every step would be a gap).
         Needs ``bias_hold`` with ``noise_z`` for the tilt's growth (without, c is kept as
         it was).
     lowpass : LowPass or None
