@@ -236,9 +236,8 @@ def _across_gap(st, cfg, h):
     dh = h - hs  # what this sample's rate does not stand for
     grow = min(D * dh * dh, 2.0 * st[I_CVAR]) / 3.0 if D > 0.0 else 0.0
     for i in range(3):
-        for j in range(i, n):
-            if j >= 3:
-                st[I_P + tri(i, j, n)] = 0.0
+        for j in range(3, n):
+            st[I_P + tri(i, j, n)] = 0.0
         v = st[I_P + tri(i, i, n)]
         st[I_P + tri(i, i, n)] = max(v, min(v + grow, 1.0))  # 1: a unit vector's components
     f = dh if cfg[C_DENSITY] != 0.0 else h * h - hs * hs  # the prediction adds the rest
@@ -1170,10 +1169,11 @@ def step(st, cfg, gx, gy, gz, ax, ay, az, h):
     """Advance the filter by one sample: ``g*`` gyroscope (rad/s), ``a*`` accelerometer
     (m/s^2), ``h`` sample period (s). Returns STATUS_OK, STATUS_PREDICT_ONLY (accelerometer
     not finite, or beyond ACC_LIMIT), STATUS_SKIPPED (gyroscope not finite, beyond
-    GYR_LIMIT or a glitch, :func:`_glitch`: nothing changes, h is carried over) or STATUS_RESTARTED (the step would have
-    left the state non-finite: the filter starts again from this sample; or, with an update,
-    h with what skipped samples carried over is longer than GAP_S: :func:`_across_gap`). With every option
-    of ``cfg`` off this is the published filter."""
+    GYR_LIMIT or a glitch, :func:`_glitch`: nothing changes, h is carried over) or
+    STATUS_RESTARTED (the step would have left the state non-finite: the filter starts again
+    from this sample; or, with an update, h with what skipped samples carried over is longer
+    than GAP_S: :func:`_across_gap`). With every option of ``cfg`` off this is the published
+    filter."""
     st[I_NSTEP] += 1.0
     st[I_HOLDF] = 0.0
     if not (abs(gx) < GYR_LIMIT and abs(gy) < GYR_LIMIT and abs(gz) < GYR_LIMIT):  # also NaN
