@@ -321,3 +321,47 @@ def test_a_gap_in_the_log_finds_the_heading_again(hand):
     assert (r.mag_status[i:i + 100] == 0).all()  # used from the sample after the gap on
     off, _ = err(gap_s=0.0)
     assert off[(after > 10) & (after < 40)].min() > 90.0
+
+
+def test_a_run_of_skipped_gyroscope_samples_is_a_gap_for_the_heading_too(hand):
+    """The same 2 s of the turn, now as rows whose gyroscope is missing (NaN; the magnetometer
+    too), in a batch, smoothed and streamed: the DCM filter skips them and integrates the
+    next sample over gap_s only, and the heading filter is given that sample's period as the
+    DCM filter took it (periods_taken), so it finds the offset again (measured 4.6 deg at
+    once, 0.7 after 10 s; smoothed 0.6). Given each row's own period it saw no gap and stayed
+    177 deg off (smoothed: 62 deg in the 10 s after)."""
+    sim, mr = hand
+    q = sim.quat
+    yaw = np.unwrap(np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1 - 2 * (q[:, 2] ** 2 + q[:, 3] ** 2)))
+    i = 2000 + int(np.argmax(np.abs(yaw[2200:9200] - yaw[2000:9000])))
+    g, m = sim.gyr.copy(), mr.mag.copy()
+    g[i:i + 200] = np.nan
+    m[i:i + 200] = np.nan
+    after = sim.t - sim.t[i + 200]
+    soon, later = (after >= 0) & (after < 10), (after > 10) & (after < 40)
+
+    def err(q_est):
+        return np.degrees(error_angles(q_est, sim.quat, None, "none")["heading"])
+
+    fw = estimate(g, sim.acc, t=sim.t, mag=m)
+    assert (fw.status[i:i + 200] == 2).all() and fw.status[i + 200] == 3
+    e = err(fw.quat)
+    assert e[soon].max() < 8.0 and e[later].max() < 1.5
+    es = err(estimate(g, sim.acc, t=sim.t, mag=m, smooth=True).quat)
+    assert es[soon].max() < 2.0 and es[later].max() < 1.0
+    f = DCMIMU()
+    qs = np.empty_like(sim.quat)
+    for k in range(len(sim.t)):
+        f.update(g[k], sim.acc[k], float(fw.dt[k]), mag=m[k])
+        qs[k] = f.quat
+    np.testing.assert_allclose(qs, fw.quat, atol=1e-9)
+    # mutation: the heading filter given each row's own period
+    own = H.run(estimate(g, sim.acc, t=sim.t).quat, m, fw.dt)
+    assert err(own.quat)[later].min() > 90.0
+
+
+def test_periods_taken_carry_the_skipped_time_to_the_next_sample_taken():
+    h = np.array([0.01, 0.02, 0.03, 0.04, 0.05, 0.06])
+    status = np.array([2, 0, 2, 2, 1, 2], dtype=np.int8)
+    np.testing.assert_allclose(H.periods_taken(h, status, pend=0.5),
+                               [0.01, 0.53, 0.03, 0.04, 0.12, 0.06])

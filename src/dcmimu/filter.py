@@ -511,14 +511,18 @@ def estimate(gyr: ArrayLike, acc: ArrayLike, *, rate: Optional[float] = None,
     if m is None and state is not None and state.heading is not None:
         raise InputError("this state comes from a run with a magnetometer: pass mag= for the next part too")
     st = _initial_state(params) if state is None else _raw_from_state(state, cfg)
+    pend = float(st[_k.I_PEND])  # time skipped samples carried over from a previous part
     before_kernels(heading=m is not None)
     if smooth:
         res = _smooth(st, cfg, params, g, a, h, cov, progress, method)
-        return res if m is None else _with_heading(res, _heading.smooth(res.quat, m, h, heading))
+        if m is None:
+            return res
+        return _with_heading(res, _heading.smooth(res.quat, m, _heading.periods_taken(h, res.status, pend), heading))
     res = _forward(st, cfg, params, g, a, h, cov, progress, t)
     if m is None:
         return res
-    hrun = _heading.run(res.quat, m, h, heading, None if state is None else state.heading)
+    hrun = _heading.run(res.quat, m, _heading.periods_taken(h, res.status, pend), heading,
+                        None if state is None else state.heading)
     return _with_heading(res, hrun)
 
 
@@ -801,6 +805,7 @@ _sm_yaw_pass = _native(_sm.yaw_pass)
 _sm_fuse = _native(_sm.fuse)
 _hk_stream_update = _native(_hk.stream_update)
 _hk_step = _native(_hk.step)
+_hk_period_taken = _native(_hk.period_taken)
 _hk_absolute = _native(_hk.absolute)
 
 
@@ -895,8 +900,10 @@ class DCMIMU:
         if (gyr.__class__ is not _ndarray or gyr.dtype is not _F8 or gyr.ndim != 1
                 or acc.__class__ is not _ndarray or acc.dtype is not _F8 or acc.ndim != 1
                 or dt.__class__ is not float or not (H_MIN <= dt <= H_MAX)):
+            pend = float(self._st[_k.I_PEND])
             rc = self._update(gyr, acc, dt)  # checks and converts (or explains), then the heading step
-            self._mag_status = _hk_step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag), float(dt))
+            self._mag_status = _hk_step(self._hs, self._hc, self.__q_rel(), _vec3("mag", mag),
+                                        _hk_period_taken(float(dt), pend, rc))
             return rc
         rc, self._mag_status = _hk_stream_update(self._buf, self._hs, self._hc, self._hq, gyr, acc, mag, dt)
         if rc < 0:

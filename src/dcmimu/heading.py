@@ -43,6 +43,7 @@ MAG_USED, MAG_DISTURBED, MAG_MISSING, MAG_HARD_IRON, MAG_NEW_FIELD = (
     _hk.USED, _hk.DISTURBED, _hk.NO_MAG, _hk.HARD_IRON, _hk.NEW_FIELD)
 
 _run_batch = _native(_hk.run_batch)  # ahead-of-time compiled when current (dcmimu._kernels.aot)
+_periods_taken = _native(_hk.periods_taken)
 
 
 @dataclass(frozen=True)
@@ -273,6 +274,19 @@ def run(q_rel: np.ndarray, mag: np.ndarray, dt: np.ndarray, params: Optional[Hea
     status = np.empty(n, dtype=np.int8)
     _run_batch(hs, params.to_array(), q_rel, mag, dt, float(params.declination), out_q, delta, std, status)
     return HeadingRun(out_q, delta - params.declination, std, status, hs)
+
+
+def periods_taken(dt: np.ndarray, status: np.ndarray, pend: float = 0.0) -> np.ndarray:
+    """The periods to run the heading filter with, from the DCM filter's: a sample the DCM
+    filter took gets its own period plus the time its skipped gyroscope samples
+    (``status`` 2) carried over before it (``pend`` from before the first row), as the DCM
+    filter integrated it; a run of skipped samples longer than ``HeadingParams.gap_s`` is
+    then a gap for the heading filter as well."""
+    dt = np.ascontiguousarray(dt, dtype=np.float64)
+    status = np.ascontiguousarray(status, dtype=np.int8)
+    out = np.empty_like(dt)
+    _periods_taken(dt, status, float(pend), out)
+    return out
 
 
 def disturbance_margins(status: np.ndarray, dt: np.ndarray, before_s: float, after_s: float,

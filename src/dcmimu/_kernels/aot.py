@@ -44,6 +44,8 @@ EXPORTS: tuple[tuple[str, str, str], ...] = (
     ("heading", "stream_update", f"UniTuple(i8,2)({_V},{_V},{_V},{_V},{_U},{_U},{_U},f8)"),
     ("heading", "step", f"i8({_V},{_V},{_V},{_V},f8)"),
     ("heading", "absolute", f"void({_V},{_V},f8,{_V})"),
+    ("heading", "period_taken", "f8(f8,f8,i8)"),
+    ("heading", "periods_taken", f"void({_V},{_S},f8,{_V})"),
     ("smoother", "forward", f"void({_V},{_V},{_M},{_M},{_V},{_M},{_M},{_M},{_M},{_M},{_V},{_S})"),
     ("smoother", "backward", f"void({_M},{_M},{_M},{_M},{_M},{_V},f8,{_S},{_M},{_M},{_T})"),
     ("smoother", "yaw_pass", f"void({_M},{_M},{_V},{_S},{_M})"),

@@ -29,7 +29,7 @@ import math
 from numba import njit
 
 from dcmimu._kernels import dcm as _dcm
-from dcmimu._kernels.layout import I_C, I_CY, I_SY
+from dcmimu._kernels.layout import I_C, I_CY, I_PEND, I_SY
 from dcmimu._kernels.layout import _offsets  # the same (slot, length, meaning) declarations as the DCM state
 
 # ---- state: (slot, length, meaning)
@@ -843,7 +843,9 @@ def run_batch(hs, hc, q, mag, h, decl, out_q, out_delta, out_std, out_flag):
 def stream_update(buf, hs, hc, hq, g, a, m, h):
     """One streaming step of both filters: the DCM filter on ``buf`` (state then configuration,
     as :func:`dcmimu._kernels.dcm.stream_update`), then the heading filter on its orientation
-    (``hq`` receives q_rel). Returns (DCM status or a negative error, magnetometer flag)."""
+    (``hq`` receives q_rel). Returns (DCM status or a negative error, magnetometer flag).
+    The heading step is given the period the DCM filter integrated (:func:`period_taken`)."""
+    pend = buf[I_PEND]
     rc = _dcm.stream_update(buf, g, a, h)
     if rc < 0 or m.shape[0] != 3:
         return (rc if rc < 0 else -1), NO_MAG
@@ -851,4 +853,23 @@ def stream_update(buf, hs, hc, hq, g, a, m, h):
     if hq[0] < 0.0:
         for i in range(4):
             hq[i] = -hq[i]
-    return rc, step(hs, hc, hq, m, h)
+    return rc, step(hs, hc, hq, m, period_taken(h, pend, rc))
+
+
+@njit(**_NB)
+def period_taken(h, pend, rc):
+    """The period to give the heading step of a sample of period ``h`` that the DCM filter
+    took with status ``rc``, ``pend`` the time its skipped gyroscope samples had carried
+    over before it: h + pend when it was taken, so that a run of skipped samples longer
+    than GAP_S, which the relative yaw was not turned across, is a gap here as well; h
+    when it was skipped (its own magnetometer sample is still used)."""
+    return h if rc == _dcm.STATUS_SKIPPED else h + pend
+
+
+@njit(**_NB)
+def periods_taken(h, status, pend, out):
+    """:func:`period_taken` of every row of a run with periods ``h`` and DCM statuses
+    ``status``, ``pend`` carried over before the first row, into ``out``."""
+    for k in range(h.shape[0]):
+        out[k] = period_taken(h[k], pend, status[k])
+        pend = pend + h[k] if status[k] == _dcm.STATUS_SKIPPED else 0.0
