@@ -88,6 +88,20 @@ def test_benchmark_cli_writes_table_files_and_plot(trial_dir, tmp_path):
     assert bad.exit_code == 2 and "unknown estimator" in bad.output
 
 
+def test_before_starts_that_long_before_the_first_moving_sample(trial_dir):
+    t = bm.load_trials(trial_dir)[0]
+    first = int(np.argmax(t.movement))
+    for before_s, skipped in ((0.0, first), (0.5, first - round(0.5 * t.rate)), (1e6, 0)):
+        assert len(t.prepared(0.0, True, before_s).gyr) == len(t.gyr) - skipped
+    r = CliRunner().invoke(main, ["benchmark", "broad", str(trial_dir), "--estimators", "dcmimu", "--before", "0.5"])
+    assert r.exit_code == 0, r.output
+    assert "from 0.5 s before the first moving sample" in r.output
+    bad = CliRunner().invoke(main, ["benchmark", "broad", str(trial_dir), "--before", "-1"])
+    assert bad.exit_code == 2 and "--before" in bad.output
+    with pytest.raises(InputError, match="before_s"):
+        bm.run_benchmark([t], {}, from_motion=True, before_s=float("nan"))
+
+
 def test_tune_improves_a_bad_start_on_held_out_trials(trial_dir):
     trials = bm.load_trials(trial_dir)
     bad = Params().with_values({"q_dcm2": Params().q_dcm2 * 300, "lowpass.tau_s": 0.1})

@@ -928,3 +928,62 @@ def test_every_field_states_its_paper_value():
         assert getattr(p, k) == v, k
     assert all(getattr(p, name) is None for name in P.GROUPS)
     assert all(getattr(Params(), name) is not None for name in P.GROUPS)
+
+
+def test_a_still_start_with_a_wild_first_sample_is_found_still():
+    """Still from the first sample, whose gyroscope reads 4 deg/s off (a reading taken as the
+    sensor powers up; then white noise of 0.3 deg/s). The rest detection's low-passes are
+    means of the samples so far until their time constant is filled, so that sample weighs
+    1/n and the rest is found after rest.min_s (1.5 s): the z bias, about the vertical, is
+    measured then. Begun as that sample instead (mutation: the deviations from them then
+    stayed above rest.gyr_thresh for 0.2 s), the start counted as motion, and after motion
+    the first rest.vertical_s (8 s) of a rest say nothing about the vertical: the z bias was
+    still unknown (3 deg/s, 0.4 deg/s off) at 9 s; measured 0.75 deg/s at 2 s, 0.30 at 5 s."""
+    rate, n = 100.0, 1000
+    rng = np.random.default_rng(4)
+    bias = np.radians([0.5, -0.3, 0.4])
+    gyr = bias + np.radians(0.3) * rng.standard_normal((n, 3))
+    gyr[0, 0] += np.radians(4.0)
+    acc = np.array([0.0, 0.0, 9.8189]) + 0.02 * rng.standard_normal((n, 3))
+    r = estimate(gyr, acc, rate=rate)
+    sd = np.degrees(r.bias_std)
+    assert sd[140, 2] > 2.9 and sd[200, 2] < 1.0 and sd[500, 2] < 0.5  # rest from 1.5 s on (0.75, 0.30)
+    assert np.degrees(abs(r.bias[500, 2] - bias[2])) < 0.1              # the vertical measured with it
+
+
+def _vibrating_then_still(rate=100.0, n=1200, vib_s=3.0, turn_deg_s=0.0, turn_at_s=None):
+    """Level and still; a 15 Hz angular vibration of 4 deg/s for the first ``vib_s`` (a phone's
+    vibrator, motors run up); optionally a steady turn about the vertical from ``turn_at_s``."""
+    rng = np.random.default_rng(5)
+    t = np.arange(n) / rate
+    bias = np.radians([0.3, -0.2, 0.5])
+    gyr = bias + np.radians(0.1) * rng.standard_normal((n, 3))
+    vib = (t < vib_s) * np.radians(4.0) * np.sin(2 * np.pi * 15.0 * t)
+    gyr[:, 0] += vib
+    gyr[:, 1] -= vib
+    if turn_at_s is not None:
+        gyr[t >= turn_at_s, 2] += np.radians(turn_deg_s)
+    acc = np.array([0.0, 0.0, 9.8189]) + 0.02 * rng.standard_normal((n, 3))
+    return gyr, acc, rate, bias
+
+
+def test_vibration_alone_is_not_motion_for_the_vertical_bias():
+    """Vibration puts the gyroscope's deviations above rest.gyr_thresh, so those samples are
+    not still; but the low-passed rate stays where it was (GLP and the slower GSLOW agree), so
+    no turn can have begun and the still period after it measures the bias about the vertical
+    at once (measured 0.25 deg/s sd at 6 s, 0.03 deg/s off). Counted as motion (mutation: any
+    sample not still), the first rest.vertical_s (8 s) of that rest said nothing about it."""
+    gyr, acc, rate, bias = _vibrating_then_still()
+    r = estimate(gyr, acc, rate=rate)
+    assert np.degrees(r.bias_std[600, 2]) < 0.5
+    assert np.degrees(abs(r.bias[600, 2] - bias[2])) < 0.1
+
+
+def test_a_turn_begun_in_a_still_start_is_still_motion():
+    """The other side: still, then from 1 s on (before a rest has measured the bias, so the gate
+    is wide) a steady 5 deg/s turn about the vertical, which the accelerometer cannot see. The
+    low-passed rate moves away from the slower one, so the sensor has moved and the turn is
+    not taken for a bias about the vertical during rest.vertical_s."""
+    gyr, acc, rate, bias = _vibrating_then_still(vib_s=0.0, turn_deg_s=5.0, turn_at_s=1.0, n=900)
+    r = estimate(gyr, acc, rate=rate)
+    assert np.degrees(abs(r.bias[-1, 2] - bias[2])) < 1.0

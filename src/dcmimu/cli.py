@@ -398,6 +398,7 @@ Examples:
   dcmimu benchmark broad DIR --estimators dcmimu,vqf,vqf-offline --bias 4 --from-motion
   dcmimu benchmark broad DIR --9d          # with the magnetometer: absolute heading
   dcmimu benchmark broad DIR --decimate 3  # the same trials at a third of the rate
+  dcmimu benchmark broad DIR --before 2    # each run begun 2 s before the motion
 \b
 Estimators: dcmimu (Params()), dcmimu-smooth (two-filter), dcmimu-smooth-rts (the RTS pass
 alone), dcmimu-paper, dcmimu-cpp, madgwick, mahony,
@@ -418,6 +419,9 @@ total, RMSE in degrees.
 @click.option("--bias", "bias", type=float, default=0.0, show_default=True,
               help="Constant gyro bias added to every axis, deg/s.")
 @click.option("--from-motion", is_flag=True, help="Start every run at the trial's first moving sample.")
+@click.option("--before", "before_s", type=click.FloatRange(min=0.0), default=None,
+              help="Start every run this many seconds before the trial's first moving sample (implies "
+              "--from-motion): a log begun shortly before the motion. BROAD's trials rest about 40 s first.")
 @click.option("--trials", help="Comma-separated trial name prefixes (default: every .hdf5 file in DIRECTORY).")
 @click.option("--shift-ms", type=float, default=0.0, show_default=True,
               help="Compare every estimate predicted this far ahead with the gyroscope (IMU/reference time offset; BROAD's IMU lags its reference by ~2.4, see benchmarks/timing.py).")
@@ -426,7 +430,7 @@ total, RMSE in degrees.
               "1/N of the rate.")
 @click.option("--out", "out", type=click.Path(file_okay=False), help="Write benchmark.csv, benchmark.json and "
               "benchmark.png here.")
-def broad(directory, estimators, bias, from_motion, trials, shift_ms, decimate, out, nine_d) -> None:
+def broad(directory, estimators, bias, from_motion, before_s, trials, shift_ms, decimate, out, nine_d) -> None:
     """Errors of each estimator on the BROAD trials (HDF5) in DIRECTORY."""
     from dcmimu.experiments import benchmark as bm
 
@@ -443,8 +447,9 @@ def broad(directory, estimators, bias, from_motion, trials, shift_ms, decimate, 
         from tqdm import tqdm
 
         with tqdm(total=len(tr) * len(ests), desc="benchmark", unit="run", file=sys.stderr) as bar:
-            res = bm.run_benchmark(tr, ests, bias_deg_s=bias, from_motion=from_motion,
-                                   progress=lambda e, t: bar.update(1), shift_s=shift_ms * 1e-3, nine_d=nine_d)
+            res = bm.run_benchmark(tr, ests, bias_deg_s=bias, from_motion=from_motion or before_s is not None,
+                                   progress=lambda e, t: bar.update(1), shift_s=shift_ms * 1e-3, nine_d=nine_d,
+                                   before_s=before_s or 0.0)
         click.echo(bm.format_table(res))
         if out:
             from dcmimu.experiments.demo import credit_for

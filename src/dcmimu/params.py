@@ -229,8 +229,9 @@ class Rest(_Group):
         only once the still period has lasted this long, s (default 8; 0 = from the start of
         rest). A steady turn about the vertical (a robot turning on the spot) leaves the
         accelerometer as it is, so a still period cannot tell it from a bias; a turn ends,
-        a bias does not. Not in a still start (the sensor still since its first sample: no
-        turn can have begun there), so a recording that begins at rest learns it at once. The
+        a bias does not. Not before the sensor has moved (a still start, or one that only
+        vibrated, its low-passed rate unmoved: no turn can have begun there), so a recording
+        that begins at rest learns it at once. The
         components across c are checked by ``acc_drift`` (a turn about a horizontal axis moves
         the accelerometer) and are measured from the start of rest.
     quiet_gyr : float

@@ -300,6 +300,7 @@ def _start(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h):
         st[I_KLP] = 1.0 - math.exp(-h / cfg[C_ACC_LP_S]) if cfg[C_ACC_LP_S] > 0.0 else 1.0
         st[I_KREST] = 1.0 - math.exp(-h / cfg[C_REST_LP_S])
         st[I_KDEV] = 1.0 - math.exp(-5.0 * h / cfg[C_REST_LP_S])
+        st[I_KGSLOW] = 1.0 - math.exp(-0.25 * h / cfg[C_REST_LP_S])
         st[I_KNORM] = 1.0 - math.exp(-h / cfg[C_SUSTAINED_TAU_S]) if cfg[C_SUSTAINED_R_S] > 0.0 else 0.0
         on = cfg[C_SLOWINN_R_S] > 0.0
         st[I_KINS] = 1.0 - math.exp(-h / cfg[C_SLOWINN_SMOOTH_S]) if on else 0.0
@@ -410,10 +411,18 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
     variances pb of the previous step) and the accelerometer has not drifted."""
     if cfg[C_REST_GYR] <= 0.0:
         return False
-    k = st[I_KREST]
+    # weight-normalised: begun as the first sample, the low-passes would carry its noise for a
+    # time constant, and the deviations from them would take a still start for motion
+    st[I_RW] += st[I_KREST] * (1.0 - st[I_RW])
+    k = st[I_KREST] / st[I_RW]
     st[I_GLP] += k * (gx - st[I_GLP])
     st[I_GLP + 1] += k * (gy - st[I_GLP + 1])
     st[I_GLP + 2] += k * (gz - st[I_GLP + 2])
+    st[I_RWSLOW] += st[I_KGSLOW] * (1.0 - st[I_RWSLOW])
+    ks = st[I_KGSLOW] / st[I_RWSLOW]
+    st[I_GSLOW] += ks * (gx - st[I_GSLOW])
+    st[I_GSLOW + 1] += ks * (gy - st[I_GSLOW + 1])
+    st[I_GSLOW + 2] += ks * (gz - st[I_GSLOW + 2])
     dg = (gx - st[I_GLP]) ** 2 + (gy - st[I_GLP + 1]) ** 2 + (gz - st[I_GLP + 2]) ** 2
     da = 0.0
     if acc_ok:
@@ -429,6 +438,11 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
         st[I_DEV + 1] += kd * (da - st[I_DEV + 1])
     still = (acc_ok and st[I_DEV] < cfg[C_REST_GYR] * cfg[C_REST_GYR]
              and st[I_DEV + 1] < cfg[C_REST_ACC] * cfg[C_REST_ACC])
+    # not still by the deviations alone: vibration, or the start of a turn? A turn moves GLP
+    # away from the slower GSLOW (a step of the rate by d shows as up to 0.47 d), vibration
+    # does not; a turn about the vertical could go on unseen in a later still period
+    moved = not still and (cfg[C_REST_GATE] <= 0.0 or _rate_moved(st, cfg))
+    still_dev = still
     if still and cfg[C_REST_GATE] > 0.0:
         # a steady rate far from the bias estimate (beyond its uncertainty and the tolerated
         # rate) is a steady turn, not a bias
@@ -451,10 +465,23 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
         elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
               + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > _drift_tol(st, cfg) ** 2:
             still = False
+    if still_dev and not still:  # the gate or the drift test: a steady turn, or a tilt
+        moved = True
     st[I_REST_T] = st[I_REST_T] + h if still else 0.0
-    if not still:
+    if moved:
         st[I_MOVED] = 1.0
     return st[I_REST_T] >= cfg[C_REST_MIN_S]
+
+
+@njit(**_STAGE)
+def _rate_moved(st, cfg):
+    """Has the low-passed rate moved away from the slower one by more than 0.47 times what the
+    rest gate forgives once the bias is known (REST_GATE * REST_RATE_TOL) on some axis?"""
+    lim = 0.47 * cfg[C_REST_GATE] * cfg[C_REST_RATE_TOL]
+    for i in range(3):
+        if abs(st[I_GLP + i] - st[I_GSLOW + i]) > lim:
+            return True
+    return False
 
 
 @njit(**_STAGE)

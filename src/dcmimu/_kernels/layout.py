@@ -45,6 +45,7 @@ STATE = (
     ("KLP", 1, "cache: gain 1 - exp(-h / tau) of the carried accelerometer low-pass"),
     ("KREST", 1, "cache: gain of the rest-detection low-passes"),
     ("KDEV", 1, "cache: gain of the low-pass of the squared deviations (a fifth of the time constant)"),
+    ("KGSLOW", 1, "cache: gain of the slow gyroscope low-pass GSLOW (four times the time constant)"),
     ("KNORM", 1, "cache: gain of the low-pass of the specific-force excess (DNORM)"),
     ("KINS", 1, "cache: gain of each stage of the low-pass of the innovation (INS, INS2)"),
     ("KINV", 1, "cache: gain of its mean and variance (INM, INV)"),
@@ -85,10 +86,14 @@ STATE = (
     ("GLP", 3, "low-passed gyroscope, rad/s"),
     ("ALP", 3, "low-passed accelerometer, m/s^2"),
     ("DEV", 2, "low-passed squared deviations of gyroscope and accelerometer from GLP and ALP"),
+    ("RW", 1, "weight of the data in GLP and ALP (until it nears 1 they are the mean of the samples so far)"),
+    ("GSLOW", 3, "the gyroscope low-passed four times slower than GLP (weight-normalised), rad/s"),
+    ("RWSLOW", 1, "weight of the data in GSLOW"),
     ("AREF", 3, "ALP when the current still period began (a still start: 3 lowpass_s after it began), m/s^2"),
     ("REST_T", 1, "time still so far, s"),
     ("REST", 1, "1 when the latest step was at rest (zero-rate update applied)"),
-    ("MOVED", 1, "1 once a sample was not still (before: a still start, in which no turn can have begun)"),
+    ("MOVED", 1, "1 once the sensor may have begun a turn: a sample not still by the gate or the drift test, "
+                 "or by the deviations while GLP moved away from GSLOW (before: a still start, or only vibration)"),
     ("RESTDUR", 1, "time at rest since the rest began, s"),
     ("RESTSEEN", 1, "1 once a zero-rate update has measured the bias (the bias hold fades after it)"),
     # motion-bias memory

@@ -56,9 +56,10 @@ class Trial:
         return Trial(self.name, self.rate / k, g, np.ascontiguousarray(self.acc[last]), self.ref[last],
                      self.movement[last], None if self.mag is None else np.ascontiguousarray(self.mag[last]))
 
-    def prepared(self, bias_deg_s: float = 0.0, from_motion: bool = False) -> "Trial":
-        """The trial with a constant gyro bias added to every axis and/or cut to start moving."""
-        s = int(np.argmax(self.movement)) if from_motion else 0
+    def prepared(self, bias_deg_s: float = 0.0, from_motion: bool = False, before_s: float = 0.0) -> "Trial":
+        """The trial with a constant gyro bias added to every axis and/or cut to start moving
+        (``from_motion``), or ``before_s`` seconds before its first moving sample."""
+        s = max(0, int(np.argmax(self.movement)) - int(round(before_s * self.rate))) if from_motion else 0
         gyr = self.gyr[s:] + math.radians(bias_deg_s) if bias_deg_s else self.gyr[s:]
         return Trial(self.name, self.rate, np.ascontiguousarray(gyr), self.acc[s:], self.ref[s:], self.movement[s:],
                      None if self.mag is None else np.ascontiguousarray(self.mag[s:]))
@@ -192,6 +193,14 @@ class BenchmarkResult:
     bias_deg_s: float = 0.0
     from_motion: bool = False
     nine_d: bool = False
+    before_s: float = 0.0
+
+    @property
+    def start(self) -> str:
+        """Where every run began, in words."""
+        if not self.from_motion:
+            return "cold start"
+        return f"from {self.before_s:g} s before the first moving sample" if self.before_s else "from first moving sample"
 
     def mean(self, estimator: str, what: str = "inclination") -> float:
         return float(np.mean([getattr(e, what) for e in self.errors[estimator].values()]))
@@ -202,9 +211,11 @@ class BenchmarkResult:
         for est, per in self.errors.items():
             for trial, e in per.items():
                 out.append(dict(estimator=est, trial=trial, inclination=e.inclination, heading=e.heading,
-                                total=e.total, bias_deg_s=self.bias_deg_s, from_motion=self.from_motion))
+                                total=e.total, bias_deg_s=self.bias_deg_s, from_motion=self.from_motion,
+                                before_s=self.before_s))
             out.append(dict(estimator=est, trial="mean", inclination=self.mean(est), heading=self.mean(est, "heading"),
-                            total=self.mean(est, "total"), bias_deg_s=self.bias_deg_s, from_motion=self.from_motion))
+                            total=self.mean(est, "total"), bias_deg_s=self.bias_deg_s, from_motion=self.from_motion,
+                            before_s=self.before_s))
         return out
 
 
@@ -219,19 +230,24 @@ def advance(q: np.ndarray, gyr: np.ndarray, seconds: float) -> np.ndarray:
 
 def run_benchmark(trials: Sequence[Trial], ests: dict, bias_deg_s: float = 0.0,
                   from_motion: bool = False, progress: Optional[Callable[[str, str], None]] = None,
-                  shift_s: float = 0.0, nine_d: bool = False) -> BenchmarkResult:
+                  shift_s: float = 0.0, nine_d: bool = False, before_s: float = 0.0) -> BenchmarkResult:
     """Evaluate every estimator on every trial.
 
     ``shift_s`` compares every estimator's orientation, predicted that far ahead with the
     gyroscope, against the reference: a correction of the IMU/reference time alignment
     that treats all estimators alike. ``nine_d``: the estimators are 9-axis
     (:func:`estimators9`) and the heading is compared as it is, no offset removed.
+    ``before_s`` (with ``from_motion``): every run begins that many seconds before the
+    trial's first moving sample (a log begun shortly before the motion).
     """
-    res = BenchmarkResult([t.name for t in trials], bias_deg_s=bias_deg_s, from_motion=from_motion, nine_d=nine_d)
+    if not (math.isfinite(before_s) and before_s >= 0.0):
+        raise InputError(f"before_s must be a finite number of seconds >= 0, got {before_s!r}")
+    res = BenchmarkResult([t.name for t in trials], bias_deg_s=bias_deg_s, from_motion=from_motion, nine_d=nine_d,
+                          before_s=before_s if from_motion else 0.0)
     for t in trials:
         if nine_d and t.mag is None:
             raise InputError(f"{t.name}: no magnetometer (imu_mag) for a 9-axis benchmark")
-        tp = t.prepared(bias_deg_s, from_motion)
+        tp = t.prepared(bias_deg_s, from_motion, before_s)
         for name, est in ests.items():
             q = est(tp.gyr, tp.acc, tp.mag, tp.rate) if nine_d else est(tp.gyr, tp.acc, tp.rate)
             if nine_d and name == "imufusion":
@@ -256,8 +272,7 @@ def format_table(res: BenchmarkResult) -> str:
     if res.nine_d:
         w = max(w, 17)
         head = f"{'trial':<44}" + "".join(f"{n:>{w + 1}}" for n in names)
-    lines = [f"{what} (bias {res.bias_deg_s:+g} deg/s, "
-             f"{'from first moving sample' if res.from_motion else 'cold start'})", head]
+    lines = [f"{what} (bias {res.bias_deg_s:+g} deg/s, {res.start})", head]
     for t in res.trials + ["mean"]:
         cells = []
         for n in names:
@@ -276,5 +291,5 @@ def save(res: BenchmarkResult, out_dir: str | pathlib.Path, stem: str = "benchma
     from dcmimu.experiments.recordings import write_rows
 
     return write_rows(out_dir, stem, res.rows(), units="deg", metric="RMSE over the movement phase (BROAD definitions)",
-                      bias_deg_s=res.bias_deg_s, from_motion=res.from_motion)
+                      bias_deg_s=res.bias_deg_s, from_motion=res.from_motion, before_s=res.before_s)
 

@@ -86,7 +86,7 @@ def plot_benchmark(res, path: Union[str, pathlib.Path], credit: str = "") -> Non
         ax.set_yscale("log")
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle(f"{len(res.trials)} trials, bias {res.bias_deg_s:+g} deg/s"
-                 + (", from first moving sample" if res.from_motion else ", cold start"))
+                 + (", " + res.start))
     if credit:
         fig.text(0.01, 0.005, credit, fontsize=7, color="0.4")
     fig.tight_layout()
