@@ -365,3 +365,18 @@ def test_periods_taken_carry_the_skipped_time_to_the_next_sample_taken():
     status = np.array([2, 0, 2, 2, 1, 2], dtype=np.int8)
     np.testing.assert_allclose(H.periods_taken(h, status, pend=0.5),
                                [0.01, 0.53, 0.03, 0.04, 0.12, 0.06])
+
+
+def test_a_skipped_run_across_two_parts_is_one_gap(hand):
+    """A recording run in two parts (``state=``) whose run of skipped gyroscope samples ends
+    just after the split (2 s before it, 0.1 s after): the time carried over in the state is
+    counted, so the parts give what the whole does (mutation: without it, the second part's
+    heading filter saw a 0.1 s step and no gap: 0.15 apart in the quaternion)."""
+    sim, mr = hand
+    g, m = sim.gyr.copy(), mr.mag.copy()
+    g[2800:3010] = np.nan
+    m[2800:3010] = np.nan
+    whole = estimate(g, sim.acc, t=sim.t, mag=m)
+    a = estimate(g[:3000], sim.acc[:3000], t=sim.t[:3000], mag=m[:3000])
+    b = estimate(g[3000:], sim.acc[3000:], t=sim.t[3000:], mag=m[3000:], state=a.state)
+    np.testing.assert_allclose(np.vstack([a.quat, b.quat]), whole.quat, atol=1e-12)
