@@ -7,17 +7,17 @@ of the bias prior and the bias hold.
 
 Cases: the two shared robot bags (../shared/data/vehicles, when present; reference = the
 IMU's own orientation) and the simulated platforms of ``dcmimu.simulate.platforms`` (vehicle,
-multirotor, handheld; consumer and industrial grade; 30-1000 Hz; seed 0). Per case:
+multirotor, handheld, walker; consumer and industrial grade; 30-1000 Hz; seed 0). Per case:
 inclination RMSE, yaw-change RMSE (deg), yaw drift (deg/min: the slope of the unwrapped
 heading error, which keeps telling filters apart where the yaw-change RMSE saturates near
 104 deg) and the largest bias error after the first 10 s of motion (deg/s; simulations) or
-the largest |bias| (bags). Also the handhelds logged from 3 s on, already turning (no rest
-to learn the bias from; named ...-from3s), and the multirotors logged from 30 s on, in the
+the largest |bias| (bags). Also the handhelds and walkers logged from 3 s on, already moving
+(no rest to learn the bias from; named ...-from3s), and the multirotors logged from 30 s on, in the
 middle of their manoeuvres (a log begun, or a filter restarted, in flight: no hover to start
 from; ...-from30s), and the multirotors and vehicles with three times their vibration (no
 damping: the multirotor's accelerometer sees 4-5 m/s2 RMS from its motors; ...-vib3). Then, per variant of Params(), the same over all cases, summarised: on how
 many simulated cases it is at least as good as VQF (inclination, yaw change, yaw drift; the
-handhelds from motion, the multirotors in flight and the vibrating platforms counted apart:
+handhelds and walkers from motion, the multirotors in flight and the vibrating platforms counted apart:
 inclination and worst bias error; vibrating also yaw change), the median and worst bias error, and BROAD (shared nine trials):
 mean inclination cold, with +7 deg/s cold, and from the first moving sample with +2 and +7
 deg/s.
@@ -129,8 +129,8 @@ def main() -> None:
             cases += rb.load_cases([SHARED / "vehicles"])
         except Exception as exc:  # the bags need the ros extra
             print(f"(shared bags skipped: {exc})")
-    sims = rb.platform_cases(("vehicle", "multirotor", "handheld"), rates, ("consumer", "industrial"), seeds=seeds)
-    moving = rb.platform_cases(("handheld",), rates, ("consumer", "industrial"), seeds=seeds, start_s=3.0)
+    sims = rb.platform_cases(("vehicle", "multirotor", "handheld", "walker"), rates, ("consumer", "industrial"), seeds=seeds)
+    moving = rb.platform_cases(("handheld", "walker"), rates, ("consumer", "industrial"), seeds=seeds, start_s=3.0)
     flying = rb.platform_cases(("multirotor",), rates, ("consumer", "industrial"), seeds=seeds, start_s=30.0)
     shaking = rb.platform_cases(("vehicle", "multirotor"), rates, ("consumer", "industrial"), seeds=seeds,
                                 vibration_scale=3.0)

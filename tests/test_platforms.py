@@ -10,7 +10,7 @@ import pytest
 from dcmimu import Params, estimate
 from dcmimu.errors import InputError
 from dcmimu.orientation import quat_conj, quat_mul
-from dcmimu.simulate.platforms import (GRADES, PLATFORMS, ground_vehicle, multirotor, platform_recording,
+from dcmimu.simulate.platforms import (GRADES, PLATFORMS, ground_vehicle, multirotor, platform_recording, walker,
                                        platform_truth)
 
 D = math.pi / 180
@@ -51,6 +51,30 @@ def test_vehicle_physics():
     stop = (tr.t > 91.5) & (tr.t < 95.5)
     assert np.abs(tr.rate[stop]).max() < 1e-9 and np.abs(tr.acc_nav[stop]).max() < 1e-9
     assert np.degrees(np.abs(tr.rate[(tr.t > 80.0) & (tr.t < 86.0), :2])).max() > 0.05  # tilting while it drives
+
+
+def test_walker_physics():
+    """Still for 2 s; then the gait: vertical acceleration peaking at the step frequency
+    (1.7-2 Hz), the phone held pitched by about 35 deg with a tilt that wanders by a few
+    degrees; turns of multiples of 90 deg with the speed cut in them, so the horizontal
+    acceleration stays within a walker's 4 m/s^2; two stops in which nothing accelerates."""
+    from dcmimu.orientation import dcm_from_quat
+
+    tr = walker(100.0, seed=1)
+    still = tr.t < 2.0
+    assert np.abs(tr.rate[still]).max() == 0.0 and np.abs(tr.acc_nav[still]).max() == 0.0
+    assert not tr.movement[still].any() and tr.movement[~still].all()
+    z = tr.acc_nav[(tr.t > 5.0) & (tr.t < 25.0), 2]
+    spectrum = np.abs(np.fft.rfft(z))
+    assert 1.7 <= np.fft.rfftfreq(z.size, 0.01)[spectrum.argmax()] <= 2.0
+    tilt = np.degrees(np.arccos(np.clip(dcm_from_quat(tr.quat)[tr.t > 5.0, 2], -1.0, 1.0)))
+    assert 30.0 < tilt.mean() < 40.0 and tilt.std() < 8.0
+    assert np.linalg.norm(tr.acc_nav[:, :2], axis=1).max() < 4.5
+    c = dcm_from_quat(tr.quat)
+    turning = np.abs(np.convolve(np.degrees((c * tr.rate).sum(axis=1)), np.ones(100) / 100, "same")) > 40.0
+    assert np.count_nonzero(np.diff(turning.astype(int)) == 1) >= 4  # corridor turns, not the gait's sway
+    stopped = (np.linalg.norm(tr.acc_nav, axis=1) < 1e-9) & ~still
+    assert 4.0 < stopped.sum() / 100.0 < 8.0  # two stops of about 3 s
 
 
 def test_multirotor_accelerometer_sees_thrust_not_gravity():

@@ -548,18 +548,20 @@ Examples:
 Simulated platforms (dcmimu.simulate.platforms) with exact truth: a ground vehicle moving
 from t = 0 (loops and figure-eights at 2-5 m/s2 lateral acceleration, braking, one stop,
 engine and road vibration), a multirotor (hover with motor vibration, then aggressive
-flight) and a handheld sensor (turned in every direction while walking). Sensor grades:
+flight), a handheld sensor (turned in every direction while walking) and a walker (a phone
+held in front while its carrier walks, turns and stops: the gait, not a moving gravity,
+is what its accelerometer sees). Sensor grades:
 consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s) and industrial. Besides the
 errors, the bias error after the first 10 s of motion and beyond the true offset's size.
 --start S cuts the first S seconds of every trajectory: a log that begins in motion (the
-handheld is past its 2 s rest and its pick-up at 3 s). --vibration K multiplies each
+handheld and the walker are past their 2 s rest and their start at 3 s). --vibration K multiplies each
 platform's vibration by K (3: a multirotor whose accelerometer sees 4-5 m/s2 RMS from
 its motors alone).
 """
 
 
 @benchmark.command(epilog=EXAMPLES_PLATFORMS)
-@click.option("--platforms", default="vehicle,multirotor,handheld", show_default=True)
+@click.option("--platforms", default="vehicle,multirotor,handheld,walker", show_default=True)
 @click.option("--rates", default="30,50,100,200,1000", show_default=True, help="Sampling rates, Hz.")
 @click.option("--grades", default="consumer,industrial", show_default=True)
 @click.option("--seeds", default="0", show_default=True, help="Comma-separated seeds (trajectory and sensor draw).")
@@ -571,7 +573,7 @@ its motors alone).
 @click.option("--vibration", "vibration", type=float, default=1.0, show_default=True,
               help="Factor on each platform's vibration (0 = none).")
 def platforms(platforms, rates, grades, seeds, estimators, out, plot, start, vibration) -> None:
-    """Errors of each estimator on simulated vehicles, multirotors and handheld sensors."""
+    """Errors of each estimator on simulated vehicles, multirotors, handheld sensors and walkers."""
     import math
 
     from dcmimu.experiments import recordings as rb
@@ -616,7 +618,8 @@ Platforms (with --grade instead of --device; dcmimu.simulate.platforms): vehicle
 from the first sample: loops and figure-eights at 2-5 m/s^2, braking, a 6 s stop, engine
 and road vibration; 150 s), multirotor (hover with motor vibration, then aggressive
 manoeuvres; 120 s), handheld (2 s at rest, then turned every way while carried at a walk;
-120 s); --start S logs from S s on (handheld --start 3: a sensor already moving);
+120 s), walker (a phone held in front while walking: 2 s still, gait, corridor turns, two
+stops; 150 s); --start S logs from S s on (handheld --start 3: a sensor already moving);
 --vibration K multiplies the platform's vibration by K. Grades:
 consumer (MPU-6050-like, zero-rate offsets up to 5 deg/s, scale errors up to 2 %),
 industrial (factory-calibrated, offsets up to 0.2 deg/s).
@@ -629,7 +632,7 @@ CSV columns, with their units in the header: t (s), gx..gz (rad/s), ax..az (m/s2
 
 @main.command(epilog=EXAMPLES_SIM)
 @click.argument("test", type=click.Choice(["rotation", "acceleration", "warmup", "random", "poses", "turntable",
-                                           "vehicle", "multirotor", "handheld"]))
+                                           "vehicle", "multirotor", "handheld", "walker"]))
 @click.option("-o", "--output", type=OutFile(), required=True, help="CSV or HDF5 (.h5/.hdf5).")
 @click.option("--device", type=click.Choice(["A", "B", "ideal"]), help="For the tests (default B).")
 @click.option("--grade", type=click.Choice(["consumer", "industrial"]),

@@ -1,4 +1,4 @@
-"""Simulated platforms: a ground vehicle, a multirotor and a handheld sensor, at any rate.
+"""Simulated platforms: a ground vehicle, a multirotor, a handheld sensor and a walker, at any rate.
 
 Each platform is a trajectory with exact truth (:class:`~dcmimu.simulate.trajectories.Truth`)
 built from its physics, not from random rotations:
@@ -12,6 +12,8 @@ built from its physics, not from random rotations:
   horizontal acceleration that tilting produces hides gravity's direction;
 - **handheld** (:func:`handheld`): picked up after 2 s at rest, then turned in every
   direction (up to about 150 °/s) and carried at a walking pace (steps at 1.8 Hz);
+- **walker** (:func:`walker`): a phone held in front of a walking person, its tilt nearly
+  steady: the gait's accelerations, corridor turns taken more slowly, two stops;
   ``platform_recording(..., start_s=3.0)`` is the same sensor logged only once it moves (a
   wearable, a phone already in hand).
 
@@ -38,7 +40,7 @@ from dcmimu.simulate.sensor import Device, Simulation, measure
 from dcmimu.simulate.trajectories import Truth, truth_from_euler
 
 _D = math.pi / 180.0
-PLATFORMS = ("vehicle", "multirotor", "handheld")
+PLATFORMS = ("vehicle", "multirotor", "handheld", "walker")
 RATES = (30.0, 50.0, 100.0, 200.0, 1000.0)
 
 
@@ -251,6 +253,49 @@ def handheld(rate: float = 100.0, *, duration_s: float = 120.0, seed: int = 0, g
     return _finish(t, np.column_stack((roll, pitch, yaw)), acc_nav, t >= rest, g0)
 
 
+def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0: float = 9.8189) -> Truth:
+    """A phone held in front of a walking person (a wearable's or a pedestrian log's case).
+    Still for 2 s, then walking at 1.2–1.5 m/s with steps at 1.7–2.0 Hz: 2 m/s² vertical and
+    1.2 m/s² forward acceleration at the step frequency, 0.6 m/s² lateral sway at half of it,
+    and the hand's gait-synchronous rotation (pitch ±3°, roll ±4°, yaw ±5°). Corridor turns of
+    ±90° (now and then 180°) every 8–25 s, each over 2 s, slowing down as they tighten (the
+    speed over 1 + (yaw rate / 1.5 rad/s)²: the centripetal acceleration stays near 1 m/s²);
+    two stops (3 s standing). The phone is held pitched by about 35° and wanders by ±10° in
+    pitch and ±6° in roll at 0.02–0.1 Hz. Unlike the handheld, the phone hardly turns while
+    the carrier walks straight: its tilt hardly changes, and its accelerometer sees the gait
+    and the turns, not a moving gravity."""
+    _check(rate, duration_s)
+    rng = np.random.default_rng(seed + 555)
+    t = np.arange(int(round(duration_s * rate))) / rate
+    rest = 2.0
+    x = np.clip((t - rest) / 1.5, 0.0, 1.0)
+    ramp = x * x * (3 - 2 * x)
+    knots = [(0.0, 0.0)]
+    tk, h = rest + rng.uniform(6.0, 12.0), 0.0
+    while tk < duration_s:
+        h += rng.choice((-1.0, 1.0)) * rng.choice((math.pi / 2, math.pi / 2, math.pi / 2, math.pi))
+        knots.append((tk, h))
+        tk += rng.uniform(8.0, 25.0)
+    heading = _smooth_steps(t, knots, 2.0)
+    walk = np.ones(t.size)
+    for s0 in rng.uniform(0.25 * duration_s, 0.85 * duration_s - 5.0, 2):  # standing 3 s, slowing and starting over 1 s
+        u = np.clip(2.5 - np.abs(t - s0 - 2.5), 0.0, 1.0)
+        walk -= u * u * (3 - 2 * u)
+    walk = np.clip(walk, 0.0, 1.0) * ramp
+    f = rng.uniform(1.7, 2.0)
+    ph = 2 * np.pi * f * t
+    pitch = ramp * (-35.0 * _D + _sines(rng, t, 3, 10.0 * _D, 0.02, 0.1)) + walk * 3.0 * _D * np.sin(ph + 0.3)
+    roll = ramp * _sines(rng, t, 3, 6.0 * _D, 0.02, 0.1) + walk * 4.0 * _D * np.sin(ph / 2)
+    yaw = heading + walk * 5.0 * _D * np.sin(ph / 2 + 1.0)
+    dh = np.gradient(heading, t)
+    v = rng.uniform(1.2, 1.5) * walk / (1.0 + (dh / 1.5) ** 2)
+    a_long = np.gradient(v, t) + walk * 1.2 * np.sin(ph + 0.5)
+    a_lat = v * dh + walk * 0.6 * np.sin(ph / 2)
+    acc_nav = np.column_stack((a_long * np.cos(heading) - a_lat * np.sin(heading),
+                               a_long * np.sin(heading) + a_lat * np.cos(heading), walk * 2.0 * np.sin(ph)))
+    return _finish(t, np.column_stack((roll, pitch, yaw)), acc_nav, t >= rest, g0)
+
+
 #: Vibration of each platform: (frequency Hz, accelerometer amplitude m/s², gyroscope
 #: amplitude rad/s) tones, plus broadband (accelerometer m/s² RMS, gyroscope rad/s RMS at
 #: the sample rate).
@@ -259,6 +304,7 @@ VIBRATION = {
     "multirotor": dict(tones=((135.0, 4.0, 2.0 * _D), (270.0, 2.0, 1.0 * _D), (47.0, 0.8, 0.5 * _D)),
                        broadband=(0.5, 0.5 * _D)),
     "handheld": dict(tones=((9.0, 0.1, 0.5 * _D),), broadband=(0.03, 0.05 * _D)),
+    "walker": dict(tones=((9.0, 0.1, 0.5 * _D),), broadband=(0.03, 0.05 * _D)),
 }
 
 
@@ -290,8 +336,8 @@ def vibration(platform: str, t: np.ndarray, rate: float, seed: int = 0,
 
 
 def platform_truth(platform: str, rate: float, *, seed: int = 0, duration_s: Optional[float] = None) -> Truth:
-    """The trajectory of ``platform`` ("vehicle", "multirotor" or "handheld")."""
-    makers = {"vehicle": ground_vehicle, "multirotor": multirotor, "handheld": handheld}
+    """The trajectory of ``platform`` ("vehicle", "multirotor", "handheld" or "walker")."""
+    makers = {"vehicle": ground_vehicle, "multirotor": multirotor, "handheld": handheld, "walker": walker}
     if platform not in makers:
         raise InputError(f"unknown platform {platform!r}; choose from {', '.join(PLATFORMS)}")
     kw = {} if duration_s is None else {"duration_s": float(duration_s)}
@@ -314,7 +360,7 @@ def platform_recording(platform: str, rate: float, grade: str = "consumer", *, s
         raise InputError(f"vibration_scale must be a finite number >= 0, got {vibration_scale!r}")
     truth = platform_truth(platform, rate, seed=seed, duration_s=duration_s)
     sim = measure(truth, GRADES[grade].device(seed + 101), seed=seed + 202, rate=rate)
-    moving = truth.t >= 2.0 if platform == "handheld" else None
+    moving = truth.t >= 2.0 if platform in ("handheld", "walker") else None
     g, a = vibration(platform, truth.t, rate, seed=seed, moving=moving)
     from dataclasses import replace
 
