@@ -77,6 +77,17 @@ def test_walker_physics():
     assert 4.0 < stopped.sum() / 100.0 < 8.0  # two stops of about 3 s
 
 
+def test_the_gyro_turned_low_pass_keeps_a_walkers_gait_out_of_the_tilt():
+    """Industrial walker at 50 Hz (steps at 1.7-2 Hz, 2 m/s^2 vertical, 1.2 m/s^2 forward): with
+    the accelerometer low-pass the default's inclination error stays below 1.05 deg (measured
+    0.92; VQF 1.28); without it (the mechanism removed) each step's acceleration tilts the
+    estimate, 1.25 deg."""
+    sim = platform_recording("walker", 50.0, "industrial", seed=0)
+    on = _inclination_rmse(estimate(sim.gyr, sim.acc, t=sim.t), sim)
+    off = _inclination_rmse(estimate(sim.gyr, sim.acc, t=sim.t, params=Params().replace(lowpass=None, start=None)), sim)
+    assert on < 1.05 and off > 1.2 * on
+
+
 def test_multirotor_accelerometer_sees_thrust_not_gravity():
     """In flight the specific force stays near the body z axis while the body tilts by tens of
     degrees: the horizontal acceleration hides gravity's direction."""
