@@ -56,8 +56,9 @@ def test_vehicle_physics():
 def test_walker_physics():
     """Still for 2 s; then the gait: vertical acceleration peaking at the step frequency
     (1.7-2 Hz), the phone held pitched by about 35 deg with a tilt that wanders by a few
-    degrees; turns of multiples of 90 deg with the speed cut in them, so the horizontal
-    acceleration stays within a walker's 4 m/s^2; two stops in which nothing accelerates."""
+    degrees; several corridor turns (the rate about the vertical over 40 deg/s for a second,
+    which the gait's yaw sway never reaches), with the speed cut in them, so the horizontal
+    acceleration stays within a walker's 4.5 m/s^2; two stops in which nothing accelerates."""
     from dcmimu.orientation import dcm_from_quat
 
     tr = walker(100.0, seed=1)

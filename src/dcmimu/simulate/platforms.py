@@ -261,9 +261,9 @@ def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0:
     ±90° (now and then 180°) every 8–25 s, each over 2 s, slowing down as they tighten (the
     speed over 1 + (yaw rate / 1.5 rad/s)²: the centripetal acceleration stays near 1 m/s²);
     two stops (3 s standing). The phone is held pitched by about 35° and wanders by ±10° in
-    pitch and ±6° in roll at 0.02–0.1 Hz. Unlike the handheld, the phone hardly turns while
-    the carrier walks straight: its tilt hardly changes, and its accelerometer sees the gait
-    and the turns, not a moving gravity."""
+    pitch and ±6° in roll at 0.02–0.1 Hz. Unlike the handheld's, its tilt hardly changes while
+    the carrier walks straight: its accelerometer sees the gait and the turns, not a moving
+    gravity."""
     _check(rate, duration_s)
     rng = np.random.default_rng(seed + 555)
     t = np.arange(int(round(duration_s * rate))) / rate
@@ -278,7 +278,7 @@ def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0:
         tk += rng.uniform(8.0, 25.0)
     heading = _smooth_steps(t, knots, 2.0)
     walk = np.ones(t.size)
-    for s0 in rng.uniform(0.25 * duration_s, 0.85 * duration_s - 5.0, 2):  # standing 3 s, slowing and starting over 1 s
+    for s0 in rng.uniform(0.25 * duration_s, 0.85 * duration_s - 5.0, 2):  # 3 s standing, 1 s to stop and start
         u = np.clip(2.5 - np.abs(t - s0 - 2.5), 0.0, 1.0)
         walk -= u * u * (3 - 2 * u)
     walk = np.clip(walk, 0.0, 1.0) * ramp
