@@ -92,6 +92,7 @@ def main() -> None:
         ("  rest as before (acc 0.2, no vibration drift)",
          D.with_values({"rest.acc_thresh": 0.2, "rest.drift_per_vibration": 0.0}), 1),
         ("  rest: vertical at once (vertical_s 0)", D.with_values({"rest.vertical_s": 0.0}), 1),
+        ("  rest: a still start's tilt ends it (start_tilt 0, before)", D.with_values({"rest.start_tilt": 0.0}), 1),
         ("  DCM process noise 7.5e-5 (before)", D.replace(q_dcm2=7.5e-5), 1),
         ("  P0 = 1 after accelerometer initialisation", D.replace(p_dcm2_accel_init=0.0), 1),
         ("  rest without the drift check and the gate", D.with_values({"rest.acc_drift": 0.0, "rest.gate": 0.0}), 1),

@@ -85,6 +85,7 @@ def variants() -> list[tuple[str, Params]]:
         ("  rest: quiet rest to 1 % (quiet_min 0.01)", D.with_values({"rest.quiet_min": 0.01})),
         ("  rest: vertical at once (vertical_s 0)", D.with_values({"rest.vertical_s": 0.0})),
         ("  rest: vertical after 4 s", D.with_values({"rest.vertical_s": 4.0})),
+        ("  rest: a still start's tilt ends it (before)", D.with_values({"rest.start_tilt": 0.0})),
         ("  rest: quiet_acc 4 (raw accel. vibrating)", D.with_values({"rest.quiet_acc": 4.0})),
         ("  rest: no raw accel. at rest (acc_r2 0)", D.with_values({"rest.acc_r2": 0.0})),
         ("  bias prior 20 deg/s", D.replace(p_bias2_init=math.radians(20.0) ** 2)),

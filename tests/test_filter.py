@@ -951,6 +951,36 @@ def test_a_still_start_with_a_wild_first_sample_is_found_still():
     assert np.degrees(abs(r.bias[500, 2] - bias[2])) < 0.1              # the vertical measured with it
 
 
+def test_a_still_start_that_tilts_slowly_is_a_weaker_rest():
+    """The sensor is held "still" but tilts at 1.5 deg/s about x for its first 3 s, then rests
+    (a phone in a hand as a log begins). The drift test acts from one rest.lowpass_s on, and a
+    tilt slower than rest.start_tilt keeps the still period as a rest whose zero-rate update
+    takes the tilt rate as its error: the x bias is off by at most 0.41 deg/s in the first 5 s
+    (measured), within its stated standard deviation. Without it (start_tilt 0, the mechanism
+    removed: the reference set until 1.5 s = rest.min_s) the start is a quiet rest at 1.5 s,
+    and the tilt rate is taken for bias: 1.4 deg/s off with a stated 0.5 until a later rest."""
+    from dcmimu.simulate.trajectories import truth_from_euler
+
+    rate = 100.0
+    t = np.arange(1200) / rate
+    euler = np.column_stack((np.radians(1.5) * np.minimum(t, 3.0), np.zeros_like(t), np.zeros_like(t)))
+    tr = truth_from_euler(t, euler, np.zeros((t.size, 3)), np.ones(t.size, bool), np.full(t.size, 25.0), 9.8189)
+    rng = np.random.default_rng(7)
+    bias = np.radians([0.2, -0.1, 0.15])
+    gyr = tr.rate + bias + np.radians(0.05) * rng.standard_normal((t.size, 3))
+    acc = tr.f_body + 0.01 * rng.standard_normal((t.size, 3))
+    early = slice(150, 500)
+    for params, weak in ((Params(), True), (Params().with_values({"rest.start_tilt": 0.0}), False)):
+        r = estimate(gyr, acc, rate=rate, params=params)
+        err = np.abs(np.degrees(r.bias[:, 0] - bias[0]))
+        sd = np.degrees(r.bias_std[:, 0])
+        if weak:
+            assert err[early].max() < 0.6 and (err[early] < sd[early]).all()
+        else:
+            assert err[250] > 1.0 and err[250] > 2.0 * sd[250]
+        assert err[1100] < 0.1  # the rest after the tilt measures it either way
+
+
 def _vibrating_then_still(rate=100.0, n=1200, vib_s=3.0, turn_deg_s=0.0, turn_at_s=None):
     """Level and still; a 15 Hz angular vibration of 4 deg/s for the first ``vib_s`` (a phone's
     vibrator, motors run up); optionally a steady turn about the vertical from ``turn_at_s``."""

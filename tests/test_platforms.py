@@ -677,15 +677,18 @@ def test_without_a_rest_the_horizontal_share_stays():
 
 
 def _rest_breaks(params, rate, seconds=60.0, noise=0.055, seed=3):
-    """A sensor lying still (gyroscope bias and white noise, accelerometer white noise of
-    ``noise`` m/s² per axis: BROAD's quiet IMU), streamed: how often a detected rest ends."""
+    """A sensor lying still after a short turn about the vertical (gyroscope bias and white
+    noise, accelerometer white noise of ``noise`` m/s² per axis: BROAD's quiet IMU), streamed:
+    how often a detected rest ends. (The turn makes it a rest after motion: in a still start a
+    drift the test cannot explain is a slow tilt, a weaker rest, not an end; rest.start_tilt.)"""
     from dcmimu import DCMIMU
     from dcmimu._kernels import dcm as K
 
     rng = np.random.default_rng(seed)
     n = int(seconds * rate)
     gyr = np.radians([0.3, -0.2, 0.25]) + rng.normal(0.0, np.radians(0.1), (n, 3))
-    acc = np.array([0.3, -0.2, 9.8]) + rng.normal(0.0, noise, (n, 3))
+    gyr[: int(rate), 2] += np.radians(30.0)
+    acc = np.array([0.0, 0.0, 9.8]) + rng.normal(0.0, noise, (n, 3))
     f = DCMIMU(params)
     breaks, was = 0, False
     for g, a in zip(gyr, acc):
@@ -701,9 +704,9 @@ def test_the_drift_test_allows_for_its_own_noise(rate):
     """A still sensor stays at rest: the accelerometer low-pass's own noise grows as the rate
     falls (its variance is 2k/(2 - k) of the sample's, k the gain per sample), and with the fixed
     0.02 m/s² alone (rest.drift_noise 0, the mechanism removed) it breaks a minute of stillness
-    into pieces at these rates: 12 breaks at 50 and at 100 Hz, against 0 and 1 (BROAD's
+    into pieces at these rates: 12 and 11 breaks at 50 and 100 Hz, against 2 and 0 (BROAD's
     heading at 95 Hz: 2.47 deg against 1.88)."""
-    assert _rest_breaks(Params(), rate) <= 1
+    assert _rest_breaks(Params(), rate) <= 2
     assert _rest_breaks(Params().with_values({"rest.drift_noise": 0.0}), rate) >= 8
 
 

@@ -248,6 +248,25 @@ class Rest(_Group):
     quiet_min : float
         The smallest fraction of ``bias_r2`` that a quiet rest gets, in (0, 1] (default 0.1:
         the bias known to 0.18 °/s after 1 s of rest and 0.06 °/s after 10 s).
+    start_tilt : float
+        Rad/s (default 2 °/s; 0 = off, as before). A recording that begins with the sensor held
+        "still" in a hand begins tilting by a degree or two a second. In a still start the drift
+        test takes its reference after one ``lowpass_s`` (three before, which left it nothing
+        to act on before ``min_s``, so such a start passed for a quiet rest and its rate was
+        learnt as bias with that rest's confidence), with 1.5 times its tolerance for the
+        younger reference. A tilt it then finds that is slower than ``start_tilt`` (the rate
+        the accelerometer's drift shows over the still period) does not end the still period:
+        the zero-rate update takes that rate as the error of the low-passed gyroscope, which
+        all its samples share (variance ``bias_r2`` plus the rate² times the samples so far),
+        so the start measures a consumer part's offset of several °/s to about that rate and
+        no better. A faster tilt, or any tilt after the sensor has moved, ends it as before.
+        The rate is the larger of the drift's average since the reference and its rate over
+        the last ``lowpass_s``, so that a translation (whose drift jumps) is not taken for a
+        slow tilt. A phone held in a hand while its carrier stands, then walks
+        (``benchmarks/tilting_start.py``: the walker with ``still_start=False``): mean
+        inclination 1.82° → 1.36°; a consumer part's vertical offset is then learnt less well
+        (bias error after 10 s up to 2.8 °/s, its offset being 5). BROAD and the shared bags
+        unchanged (docs/accuracy.md).
     """
 
     gyr_thresh: float = math.radians(2.0)
@@ -266,13 +285,14 @@ class Rest(_Group):
     vertical_s: float = 8.0
     quiet_gyr: float = math.radians(0.5)
     quiet_min: float = 0.1
+    start_tilt: float = math.radians(2.0)
 
     SWITCH: ClassVar[str] = "gyr_thresh"
     OFF: ClassVar[dict] = dict(gyr_thresh=0.0)
     POSITIVE: ClassVar[tuple] = ("gyr_thresh", "bias_r2", "lowpass_s", "quiet_min")
     NON_NEGATIVE: ClassVar[tuple] = ("acc_thresh", "min_s", "gate", "rate_tol", "gate_bias_max", "acc_drift",
                                      "drift_per_vibration", "drift_noise", "acc_r2", "quiet_acc", "vertical_s",
-                                     "quiet_gyr")
+                                     "quiet_gyr", "start_tilt")
     RANGES: ClassVar[dict] = {"quiet_min": (0.0, 1.0)}
 
 

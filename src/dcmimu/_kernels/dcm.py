@@ -40,6 +40,9 @@ ACC_LIMIT = 1.0e4
 #: these the low-pass gains round to 0 or 1 and the state would not be finite).
 H_MIN = 1e-6
 H_MAX = 1e5
+#: In a still start with REST_START_TILT, the drift test's tolerance times this: its reference,
+#: set after one low-pass time constant, is a mean of fewer samples than the later low-pass.
+START_DRIFT_TOL = 1.5
 
 # _nrt=False: these kernels allocate nothing, and without numba's reference counting the
 # stage functions can pass ``st`` and take views of it for free (with it, the atomic
@@ -458,13 +461,43 @@ def _detect_rest(st, cfg, gx, gy, gz, ax, ay, az, acc_ok, h, pb0, pb1, pb2):
     if still and cfg[C_REST_ACC_DRIFT] > 0.0:
         # a slow turn across gravity moves the accelerometer's direction over the still period
         # the reference: the low-pass when the still period began; in a still start, once it has
-        # settled (it began as the first sample, noise and all: three time constants)
-        if st[I_REST_T] == 0.0 or (st[I_MOVED] == 0.0 and st[I_REST_T] < 3.0 * cfg[C_REST_LP_S]):
+        # settled (weight-normalised, it holds few samples at first: one time constant with
+        # REST_START_TILT, three before, which left the test nothing to act on before REST_MIN_S)
+        tilt = cfg[C_REST_START_TILT]
+        start = st[I_MOVED] == 0.0
+        settle = (1.0 if tilt > 0.0 else 3.0) * cfg[C_REST_LP_S]
+        if st[I_REST_T] == 0.0 or (start and st[I_REST_T] < settle):
             for i in range(3):
                 st[I_AREF + i] = st[I_ALP + i]
-        elif ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
-              + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2) > _drift_tol(st, cfg) ** 2:
-            still = False
+                st[I_ASNAP + i] = st[I_ALP + i]
+            st[I_TREF] = st[I_REST_T]
+            st[I_TSNAP] = st[I_REST_T]
+            st[I_TILT] = 0.0
+            st[I_TILTR] = 0.0
+        else:
+            if start and tilt > 0.0 and st[I_REST_T] - st[I_TSNAP] >= cfg[C_REST_LP_S]:
+                # the rate over the last lowpass_s: a tilt's drift grows steadily, a
+                # translation's jumps (averaged since the reference, it would pass for a tilt)
+                ds = math.sqrt((st[I_ALP] - st[I_ASNAP]) ** 2 + (st[I_ALP + 1] - st[I_ASNAP + 1]) ** 2
+                               + (st[I_ALP + 2] - st[I_ASNAP + 2]) ** 2)
+                st[I_TILTR] = ds / (cfg[C_G0] * (st[I_REST_T] - st[I_TSNAP]))
+                for i in range(3):
+                    st[I_ASNAP + i] = st[I_ALP + i]
+                st[I_TSNAP] = st[I_REST_T]
+            d2 = ((st[I_ALP] - st[I_AREF]) ** 2 + (st[I_ALP + 1] - st[I_AREF + 1]) ** 2
+                  + (st[I_ALP + 2] - st[I_AREF + 2]) ** 2)
+            tol = _drift_tol(st, cfg)
+            if start and tilt > 0.0:
+                tol *= START_DRIFT_TOL  # the reference is a mean of fewer samples
+            if d2 > tol * tol:
+                # a tilt; in a still start slower than REST_START_TILT, a weaker rest (a hand
+                # holding the sensor "still" turns it by a degree or two a second): the zero-rate
+                # update takes the rate it shows as its error (:func:`_zero_rate_update`)
+                rate = max(math.sqrt(d2) / (cfg[C_G0] * (st[I_REST_T] - st[I_TREF] + h)), st[I_TILTR])
+                if start and rate < tilt:
+                    st[I_TILT] = rate
+                else:
+                    still = False
     if still_dev and not still:  # the gate or the drift test: a steady turn, or a tilt
         moved = True
     st[I_REST_T] = st[I_REST_T] + h if still else 0.0
@@ -1056,6 +1089,9 @@ def _zero_rate_update(st, cfg, nine, h):
     q2 = cfg[C_REST_QUIET_GYR2]
     if q2 > 0.0:  # a quiet gyroscope: the still period is still, and the low-pass measures the bias
         rb *= min(1.0, max(cfg[C_REST_QUIET_MIN], st[I_DEV] / q2))
+    if st[I_TILT] > 0.0:  # a still start that tilts: the low-passed rate is off the bias by about
+        # that rate, an error the samples of the still period share (their information is capped)
+        rb += st[I_TILT] * st[I_TILT] * max(1.0, st[I_REST_T] / h)
     y0 = st[I_GLP] - st[I_B]
     y1 = st[I_GLP + 1] - st[I_B + 1]
     y2 = st[I_GLP + 2] - st[I_B + 2]

@@ -89,7 +89,13 @@ STATE = (
     ("RW", 1, "weight of the data in GLP and ALP (until it nears 1 they are the mean of the samples so far)"),
     ("GSLOW", 3, "the gyroscope low-passed four times slower than GLP (weight-normalised), rad/s"),
     ("RWSLOW", 1, "weight of the data in GSLOW"),
-    ("AREF", 3, "ALP when the current still period began (a still start: 3 lowpass_s after it began), m/s^2"),
+    ("AREF", 3, "ALP when the current still period began (a still start: once it has settled, 1 lowpass_s after it "
+               "began with rest.start_tilt, else 3), m/s^2"),
+    ("TILT", 1, "the tilt rate a still start's accelerometer drift shows (rest.start_tilt), rad/s; 0 = none"),
+    ("TREF", 1, "the still time at which the drift test's reference AREF was last set, s"),
+    ("ASNAP", 3, "ALP at the last of the snapshots taken every rest.lowpass_s of a still start, m/s^2"),
+    ("TSNAP", 1, "the still time of that snapshot, s"),
+    ("TILTR", 1, "the tilt rate between the last two snapshots, rad/s (a tilt is steady, a translation is not)"),
     ("REST_T", 1, "time still so far, s"),
     ("REST", 1, "1 when the latest step was at rest (zero-rate update applied)"),
     ("MOVED", 1, "1 once the sensor may have begun a turn: a sample not still by the gate or the drift test, "
@@ -164,6 +170,8 @@ CONFIG = (
     ("REST_QUIET_GYR2", "rest.quiet_gyr", SQUARE, "gyroscope deviation (squared, (rad/s)^2) below which the zero-rate "
                                                  "variance shrinks with it; 0 = off"),
     ("REST_QUIET_MIN", "rest.quiet_min", VALUE, "the least fraction of REST_BIAS_R2 a quiet rest gets"),
+    ("REST_START_TILT", "rest.start_tilt", VALUE, "in a still start, a tilt below this rate (rad/s) weakens the "
+                                                  "zero-rate update instead of ending the still period; 0 = off"),
     ("MOTION_BIAS_VAR", "motion_bias.std", SQUARE, "bias variance added when motion resumes, (rad/s)^2"),
     ("MEMORY_S", "motion_bias.memory_s", VALUE, "motion-bias memory: least motion before an offset is kept, s"),
     ("MEMORY_FOLLOW", "motion_bias.memory_follow", FLAG, "1 = the offset kept as far as the bias hold is open"),

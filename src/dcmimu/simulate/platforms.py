@@ -253,7 +253,8 @@ def handheld(rate: float = 100.0, *, duration_s: float = 120.0, seed: int = 0, g
     return _finish(t, np.column_stack((roll, pitch, yaw)), acc_nav, t >= rest, g0)
 
 
-def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0: float = 9.8189) -> Truth:
+def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0: float = 9.8189,
+           still_start: bool = True) -> Truth:
     """A phone held in front of a walking person (a wearable's or a pedestrian log's case).
     Still for 2 s, then walking at 1.2–1.5 m/s with steps at 1.7–2.0 Hz: 2 m/s² vertical and
     1.2 m/s² forward acceleration at the step frequency, 0.6 m/s² lateral sway at half of it,
@@ -263,7 +264,9 @@ def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0:
     two stops (3 s standing). The phone is held pitched by about 35° and wanders by ±10° in
     pitch and ±6° in roll at 0.02–0.1 Hz. Unlike the handheld's, its tilt hardly changes while
     the carrier walks straight: its accelerometer sees the gait and the turns, not a moving
-    gravity."""
+    gravity. ``still_start=False``: the hand's slow wander is on from the first sample, so the
+    phone tilts by a degree or two a second while its carrier stands for 2 s (a phone held
+    "still" as a log begins; ``benchmarks/tilting_start.py``)."""
     _check(rate, duration_s)
     rng = np.random.default_rng(seed + 555)
     t = np.arange(int(round(duration_s * rate))) / rate
@@ -284,8 +287,9 @@ def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0:
     walk = np.clip(walk, 0.0, 1.0) * ramp
     f = rng.uniform(1.7, 2.0)
     ph = 2 * np.pi * f * t
-    pitch = ramp * (-35.0 * _D + _sines(rng, t, 3, 10.0 * _D, 0.02, 0.1)) + walk * 3.0 * _D * np.sin(ph + 0.3)
-    roll = ramp * _sines(rng, t, 3, 6.0 * _D, 0.02, 0.1) + walk * 4.0 * _D * np.sin(ph / 2)
+    hand = ramp if still_start else np.ones(t.size)
+    pitch = hand * (-35.0 * _D + _sines(rng, t, 3, 10.0 * _D, 0.02, 0.1)) + walk * 3.0 * _D * np.sin(ph + 0.3)
+    roll = hand * _sines(rng, t, 3, 6.0 * _D, 0.02, 0.1) + walk * 4.0 * _D * np.sin(ph / 2)
     yaw = heading + walk * 5.0 * _D * np.sin(ph / 2 + 1.0)
     dh = np.gradient(heading, t)
     v = rng.uniform(1.2, 1.5) * walk / (1.0 + (dh / 1.5) ** 2)
