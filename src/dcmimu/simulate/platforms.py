@@ -109,6 +109,12 @@ GRADES = {
 }
 
 
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """0 below 0, 1 above 1, and 3x² − 2x³ between: a ramp with zero slope at both ends."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
 def _smooth_steps(t: np.ndarray, knots: list[tuple[float, float]], ramp_s: float) -> np.ndarray:
     """A value that moves to each (time, value) knot's value, starting at that time, along a
     minimum-jerk transition of ``ramp_s`` seconds (zero slope and curvature at both ends)."""
@@ -199,8 +205,7 @@ def multirotor(rate: float = 200.0, *, duration_s: float = 120.0, seed: int = 0,
     rng = np.random.default_rng(seed)
     tf = _fine_grid(duration_s)
     hover = 15.0
-    x = np.clip((tf - hover) / 3.0, 0.0, 1.0)
-    ramp = x * x * (3 - 2 * x)
+    ramp = _smoothstep((tf - hover) / 3.0)
 
     def sines(n, amp, fmin, fmax):
         return _sines(rng, tf, n, amp, fmin, fmax)
@@ -235,8 +240,7 @@ def handheld(rate: float = 100.0, *, duration_s: float = 120.0, seed: int = 0, g
     rng = np.random.default_rng(seed)
     t = np.arange(int(round(duration_s * rate))) / rate
     rest = 2.0
-    x = np.clip((t - rest) / 1.0, 0.0, 1.0)
-    ramp = x * x * (3 - 2 * x)
+    ramp = _smoothstep((t - rest) / 1.0)
 
     def sines(n, amp, fmin, fmax):
         return _sines(rng, t, n, amp, fmin, fmax)
@@ -271,8 +275,7 @@ def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0:
     rng = np.random.default_rng(seed + 555)
     t = np.arange(int(round(duration_s * rate))) / rate
     rest = 2.0
-    x = np.clip((t - rest) / 1.5, 0.0, 1.0)
-    ramp = x * x * (3 - 2 * x)
+    ramp = _smoothstep((t - rest) / 1.5)
     knots = [(0.0, 0.0)]
     tk, h = rest + rng.uniform(6.0, 12.0), 0.0
     while tk < duration_s:
@@ -282,8 +285,7 @@ def walker(rate: float = 100.0, *, duration_s: float = 150.0, seed: int = 0, g0:
     heading = _smooth_steps(t, knots, 2.0)
     walk = np.ones(t.size)
     for s0 in rng.uniform(0.25 * duration_s, 0.85 * duration_s - 5.0, 2):  # 3 s standing, 1 s to stop and start
-        u = np.clip(2.5 - np.abs(t - s0 - 2.5), 0.0, 1.0)
-        walk -= u * u * (3 - 2 * u)
+        walk -= _smoothstep(2.5 - np.abs(t - s0 - 2.5))
     walk = np.clip(walk, 0.0, 1.0) * ramp
     f = rng.uniform(1.7, 2.0)
     ph = 2 * np.pi * f * t
